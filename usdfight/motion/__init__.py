@@ -1,0 +1,1 @@
+"""Skeleton and clip arrays, rotations, forward kinematics and BVH I/O."""

@@ -1,0 +1,1 @@
+"""Preview rendering with pyvista and image writing with OpenImageIO."""

@@ -1,0 +1,1 @@
+"""The only package that imports pxr: schema registration, reading stages into records, writing layers."""
