@@ -251,3 +251,54 @@ class Event:
     """Impact point in world space, metres."""
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Effector velocity at impact, metres per second."""
+
+
+@dataclass(frozen=True)
+class Launch:
+    """One action a fighter launched in a solved bout."""
+
+    frame: int
+    """Shot frame index (0 is the first frame of the solved range) at which it starts."""
+    action: str
+    """Name of the action."""
+    library: str
+    """Key of the library the action comes from."""
+    forced: bool = False
+    """True for a hit reaction the fighter did not choose."""
+
+
+@dataclass(eq=False)
+class FighterMotion:
+    """The solved motion of one fighter: what the output writers and physics consume."""
+
+    fighter: str
+    """Prim path of the fighter's SkelRoot."""
+    skeleton: Skeleton
+    """The skeleton the arrays index (the fighter's library skeleton)."""
+    joints: JointMap
+    """Role joints of :attr:`skeleton`."""
+    lrot: np.ndarray
+    """``(F, J, 4)`` local joint rotations per shot frame, unit quaternions (x, y, z, w)."""
+    lpos: np.ndarray
+    """``(F, J, 3)`` local joint translations per shot frame, metres, Y up; the root's is its
+    world position."""
+    team: str = ""
+    """The fighter's team."""
+    launches: list[Launch] = field(default_factory=list)
+    """Every action launched, in time order."""
+    summary: dict = field(default_factory=dict)
+    """Per-fighter figures (actions by kind, landed, blocked, dodged, damage, distance)."""
+
+
+@dataclass(eq=False)
+class BoutResult:
+    """Everything a solve produces before it is written: motions, events and statistics."""
+
+    motions: list[FighterMotion]
+    """One per fighter, in the shot's fighter order."""
+    events: list[Event]
+    """Every event, sorted by time then actor."""
+    fps: float
+    """Frames per second of the motions."""
+    stats: dict = field(default_factory=dict)
+    """Search statistics (decisions, nodes, leaves, share pruned)."""
