@@ -1,0 +1,107 @@
+"""Opening stages safely and reading the small facts every stage reader needs.
+
+:func:`open_stage` turns a missing, unreadable or garbage file into a one-line
+:class:`~usdfight.errors.UnreadableFile` (USD's Tf error text condensed, no traceback) and
+checks the usdFight schemas are registered first. The other helpers read stage units, find
+prims by schema and follow relationships, so readers elsewhere in :mod:`usdfight.usd` need
+not repeat them.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+from pathlib import Path
+
+from pxr import Sdf, Tf, Usd, UsdGeom
+
+from usdfight.errors import UnreadableFile
+from usdfight.usd.schemas import ensure_registered
+
+log = logging.getLogger(__name__)
+
+UNIT_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond")
+"""Root-layer metadata every fight stage must author."""
+
+
+def tf_message(error: BaseException) -> str:
+    """The first quoted reason of a Tf error (USD's own words), on one line."""
+    text = str(error)
+    quoted = re.findall(r" : '(.*?)'\s*$", text, flags=re.MULTILINE)
+    if quoted:
+        return quoted[0].strip()
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return lines[-1] if lines else type(error).__name__
+
+
+def open_stage(path: str | os.PathLike, load_payloads: bool = True) -> Usd.Stage:
+    """Open the composed stage at ``path`` (schemas checked first).
+
+    Raises :class:`SchemasNotRegistered` when the usdFight schemas are not usable and
+    :class:`UnreadableFile` (one line naming the file) when the file is missing, unreadable
+    or not a USD layer.
+    """
+    ensure_registered()
+    path = Path(path)
+    if not path.exists():
+        raise UnreadableFile(f"{path}: no such file (check the path)")
+    if path.is_dir():
+        raise UnreadableFile(f"{path}: is a folder, not a USD file (give a .usda/.usdc/.usd path)")
+    if not os.access(path, os.R_OK):
+        raise UnreadableFile(f"{path}: not readable (check its permissions)")
+    load = Usd.Stage.LoadAll if load_payloads else Usd.Stage.LoadNone
+    try:
+        stage = Usd.Stage.Open(str(path), load)
+    except Tf.ErrorException as exc:
+        raise UnreadableFile(f"{path}: not a readable USD stage ({tf_message(exc)}); "
+                             "check the file is USD and not truncated") from None
+    if stage is None:
+        raise UnreadableFile(f"{path}: USD could not open it (check the file is USD)")
+    return stage
+
+
+def stage_units(stage: Usd.Stage) -> tuple[str, float, float]:
+    """``(up_axis, metres_per_unit, time_codes_per_second)`` of the composed stage.
+
+    Unauthored values come back as USD's fallbacks (``"Y"``, ``0.01``, ``24``); see
+    :func:`missing_unit_metadata` to tell them apart.
+    """
+    return (str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage)),
+            float(stage.GetTimeCodesPerSecond()))
+
+
+def missing_unit_metadata(stage: Usd.Stage) -> list[str]:
+    """Which of :data:`UNIT_METADATA` the stage's root layer does not author."""
+    root = stage.GetRootLayer().pseudoRoot
+    return [key for key in UNIT_METADATA if not root.HasInfo(key)]
+
+
+def prims_of_type(stage: Usd.Stage, type_name: str) -> list[Usd.Prim]:
+    """Every active, defined prim whose schema type is (or derives from) ``type_name``."""
+    schema_type = Usd.SchemaRegistry.GetTypeFromName(f"UsdFight{type_name}")
+    if schema_type == Tf.Type.Unknown:
+        schema_type = Usd.SchemaRegistry.GetTypeFromName(type_name)
+    return [prim for prim in stage.Traverse() if prim.IsA(schema_type)]
+
+
+def prims_with_api(stage: Usd.Stage, api_name: str) -> list[Usd.Prim]:
+    """Every active, defined prim that has the applied API schema ``api_name``."""
+    return [prim for prim in stage.Traverse() if prim.HasAPI(api_name)]
+
+
+def relationship_targets(prim: Usd.Prim, name: str) -> list[Sdf.Path]:
+    """The forwarded targets of relationship ``name`` on ``prim`` (empty when unauthored)."""
+    relationship = prim.GetRelationship(name)
+    if not relationship:
+        return []
+    return list(relationship.GetForwardedTargets())
+
+
+def attribute_value(prim: Usd.Prim, name: str, default=None):
+    """The composed value (or schema fallback) of attribute ``name``; ``default`` if none."""
+    attribute = prim.GetAttribute(name)
+    if not attribute:
+        return default
+    value = attribute.Get()
+    return default if value is None else value
