@@ -41,7 +41,31 @@ def _say(args: argparse.Namespace, line: str) -> None:
 
 # --- verbs -----------------------------------------------------------------------------
 
-_VERBS: list = []  # the _add_<verb> functions, in the order --help lists them
+def _add_schemas(sub) -> None:
+    p = sub.add_parser("schemas", help="where the usdFight schema plugin lives, for DCC environments",
+                       description="Print the usdFight schema plugin folder and how to make a "
+                                   "DCC or another Python load it (PXR_PLUGINPATH_NAME).")
+    p.add_argument("--path", action="store_true",
+                   help="print only the plugin folder (for PXR_PLUGINPATH_NAME)")
+    p.set_defaults(run=_run_schemas)
+
+
+def _run_schemas(args: argparse.Namespace) -> int:
+    from usdfight.usd import schemas
+
+    folder = schemas.plugin_folder()
+    if args.path:
+        print(folder)
+        return EXIT_OK
+    schemas.ensure_registered()
+    print(f"plugin {schemas.PLUGIN_NAME}: {folder}")
+    print(f"typed schemas: {', '.join(schemas.TYPED_SCHEMAS)}")
+    print(f"applied API schemas: {', '.join(schemas.API_SCHEMAS)}")
+    print(f"for a DCC or another Python: export {schemas.PLUGIN_PATH_VARIABLE}={folder}")
+    return EXIT_OK
+
+
+_VERBS: list = [_add_schemas]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:
