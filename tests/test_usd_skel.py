@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import mocap_take
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
-from conftest import mocap_take
 from usdfight.errors import BadInput, MalformedStage
 from usdfight.motion.bvh import read_bvh
 from usdfight.motion.rotations import quat_normalize
-from usdfight.motion.skeleton import Clip, Skeleton, fk
-from usdfight.usd.skel import (author_animation, author_skeleton, joint_tokens, read_animation,
-                               write_take)
+from usdfight.motion.skeleton import Clip, Skeleton
+from usdfight.usd.skel import (
+    author_animation,
+    author_skeleton,
+    joint_tokens,
+    read_animation,
+    write_take,
+)
 
 TOLERANCE_M = 1e-4  # 0.1 mm
 

@@ -337,7 +337,7 @@ def _find_animation(stage: Usd.Stage, path, prim_path: str | None) -> Usd.Prim:
 def _find_skeleton(stage: Usd.Stage, path, animation_prim: Usd.Prim) -> Usd.Prim:
     """The Skeleton bound to ``animation_prim``, else one with the same joints."""
     anim_path = animation_prim.GetPath()
-    anim_joints = set(str(t) for t in UsdSkel.Animation(animation_prim).GetJointsAttr().Get() or [])
+    anim_joints = {str(t) for t in UsdSkel.Animation(animation_prim).GetJointsAttr().Get() or []}
     same_joints = None
     for prim in stage.Traverse():
         if not prim.IsA(UsdSkel.Skeleton):
@@ -345,7 +345,7 @@ def _find_skeleton(stage: Usd.Stage, path, animation_prim: Usd.Prim) -> Usd.Prim
         source = UsdSkel.BindingAPI(prim).GetAnimationSourceRel()
         if source and anim_path in source.GetForwardedTargets():
             return prim
-        joints = set(str(t) for t in UsdSkel.Skeleton(prim).GetJointsAttr().Get() or [])
+        joints = {str(t) for t in UsdSkel.Skeleton(prim).GetJointsAttr().Get() or []}
         if same_joints is None and anim_joints and anim_joints <= joints:
             same_joints = prim
     if same_joints is not None:
