@@ -29,6 +29,7 @@ from usdfight.errors import BadInput, MalformedStage, UnreadableFile
 from usdfight.fileio import atomic_path
 from usdfight.motion.rotations import quat_apply, quat_mul, quat_normalize
 from usdfight.motion.skeleton import Clip, Skeleton, fk
+from usdfight.usd.stage import open_stage
 
 log = logging.getLogger(__name__)
 
@@ -165,7 +166,7 @@ def read_animation(path: str | os.PathLike, prim_path: str | None = None) -> Cli
     keep their rest transform. ``clip.meta`` records the source, prims, first time code, up
     axis and metres per unit.
     """
-    stage = _open(path)
+    stage = open_stage(path)
     animation_prim = _find_animation(stage, path, prim_path)
     skeleton_prim = _find_skeleton(stage, path, animation_prim)
     usd_skeleton = UsdSkel.Skeleton(skeleton_prim)
@@ -304,20 +305,6 @@ def _decompose(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     scales = np.linalg.norm(linear, axis=1, keepdims=True)
     rotation = Rotation.from_matrix(linear / np.where(scales > 1e-12, scales, 1.0)).as_quat()
     return rotation, matrices[:, 3, :3].copy()
-
-
-def _open(path: str | os.PathLike) -> Usd.Stage:
-    """Open the stage at ``path`` or raise :class:`UnreadableFile`."""
-    if not Path(path).is_file():
-        raise UnreadableFile(f"{path}: no such file; check the path")
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as exc:
-        first = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unreadable"
-        raise UnreadableFile(f"{path}: USD cannot open it ({first})") from exc
-    if stage is None:
-        raise UnreadableFile(f"{path}: USD cannot open it; is it a USD file?")
-    return stage
 
 
 def _find_animation(stage: Usd.Stage, path, prim_path: str | None) -> Usd.Prim:
