@@ -1,0 +1,162 @@
+"""Segmentation of a take into actions (paper section 3).
+
+The paper cuts "at the center of double support phase", except where "the sum of squares
+of the acceleration of the joints is large", because the body is then mid-action. Here:
+
+1. **Double-support cuts**: the centre frame of every double-support phase (both feet in
+   contact, :func:`usdfight.analysis.contacts.foot_contacts`) is a candidate.
+2. **Acceleration veto**: a double-support candidate is dropped where the body's motion
+   energy (sum over joints of squared joint acceleration, positions smoothed over
+   :data:`SMOOTH_SECONDS`) exceeds :data:`VETO_PER_MEDIAN` times the take's median energy.
+   The threshold is relative to the take, so a calm and a frantic performer both cut
+   where they are calmest.
+3. **Support cuts** (running): where the take goes :data:`RUN_GAP_SECONDS` or more without
+   any double support while the hips travel (:data:`RUN_SPEED_PER_LEG`), the centre of each single-support phase (one foot down) in that
+   stretch is a candidate instead, with no veto: a runner is never still.
+4. **Spacing**: candidates are taken calmest first and kept when at least
+   :data:`MIN_ACTION_SECONDS` from every kept cut.
+5. **Maximum length**: a segment longer than :data:`MAX_ACTION_SECONDS` is split at its
+   calmest frame (preferring double-support frames) at least the minimum length from its
+   ends, until none is too long. Edge segments shorter than the minimum are trimmed.
+
+Every time is in seconds and every speed-like figure per second, so the frame rate does not
+change the answer. Consecutive actions share their boundary frame (the end pose of one is
+the start pose of the next), which is what the action-level motion graph needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+SMOOTH_SECONDS = 0.025
+"""Gaussian smoothing of joint positions before differentiating, seconds (sigma)."""
+ENERGY_SMOOTH_SECONDS = 0.03
+"""Gaussian smoothing of the energy curve, seconds (sigma)."""
+VETO_PER_MEDIAN = 1.2
+"""A double-support centre is not cut where the energy exceeds this times the take median."""
+RUN_GAP_SECONDS = 0.6
+"""Stretches this long without double support are cut at single-support centres, seconds."""
+RUN_SPEED_PER_LEG = 1.5 / 0.9
+"""... when the hips travel at least this fast on average over the stretch, leg lengths per
+second (1.5 m/s for a 0.9 m leg), so a boxer bouncing on the spot is not a runner."""
+MIN_ACTION_SECONDS = 0.5
+"""Shortest action and smallest spacing of cuts, seconds."""
+MIN_RUN_ACTION_SECONDS = 0.25
+"""Smallest spacing of support cuts while running, seconds (a stride is short)."""
+MAX_ACTION_SECONDS = 2.5
+"""Longest action before it is split at its calmest frame, seconds (below the 3 s limit)."""
+
+CUT_RULES = ("doubleSupport", "support", "maxLength", "takeStart", "takeEnd")
+"""Why a boundary is where it is."""
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Cuts of one take and why each was made."""
+
+    cuts: np.ndarray
+    """``(K,)`` boundary frames, increasing; action i runs from ``cuts[i]`` to ``cuts[i+1]``."""
+    rules: tuple[str, ...]
+    """Rule of each cut, from :data:`CUT_RULES`."""
+    energy: np.ndarray
+    """``(F,)`` motion energy per frame (sum of squared joint accelerations), m^2/s^4."""
+
+    def segments(self) -> list[tuple[int, int]]:
+        """``(start, end)`` frames of each action, inclusive, sharing boundaries."""
+        return [(int(a), int(b)) for a, b in zip(self.cuts[:-1], self.cuts[1:])]
+
+    def rule_counts(self) -> dict[str, int]:
+        """How many cuts each rule made."""
+        return {rule: self.rules.count(rule) for rule in CUT_RULES if rule in self.rules}
+
+
+def motion_energy(gpos: np.ndarray, fps: float) -> np.ndarray:
+    """``(F,)`` sum over joints of squared acceleration of ``(F, J, 3)`` positions, m^2/s^4."""
+    if gpos.shape[0] < 3:
+        return np.zeros(gpos.shape[0])
+    smooth = gaussian_filter1d(gpos, SMOOTH_SECONDS * fps, axis=0, mode="nearest")
+    accel = np.gradient(np.gradient(smooth, axis=0), axis=0) * fps * fps
+    energy = np.sum(accel * accel, axis=(1, 2))
+    return gaussian_filter1d(energy, ENERGY_SMOOTH_SECONDS * fps, mode="nearest")
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``(first, last)`` frames, inclusive, of each run of True in a ``(F,)`` bool mask."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+
+
+def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int = 0,
+                 leg_m: float = 0.9) -> Segmentation:
+    """Cut a take into actions: positions ``(F, J, 3)`` metres, ``contacts`` ``(F, 2)`` bool.
+
+    ``hips`` is the hips joint index and ``leg_m`` the leg length in metres (for the running
+    test).
+    """
+    frame_count = gpos.shape[0]
+    energy = motion_energy(gpos, fps)
+    median = float(np.median(energy)) if frame_count else 0.0
+    calm = energy / max(median, 1e-9)
+    double = np.all(contacts, axis=1)
+    single = np.any(contacts, axis=1) & ~double
+
+    candidates: dict[int, str] = {}
+    for first, last in runs(double):
+        centre = (first + last) // 2
+        if calm[centre] <= VETO_PER_MEDIAN:
+            candidates[centre] = "doubleSupport"
+    run_gap = int(round(RUN_GAP_SECONDS * fps))
+    hips_speed = np.zeros(frame_count)
+    if frame_count > 1:
+        hips_speed = np.linalg.norm(np.gradient(gpos[:, hips, [0, 2]], axis=0), axis=-1) * fps
+    for first, last in runs(~double):
+        if last - first + 1 < run_gap:
+            continue
+        if np.mean(hips_speed[first:last + 1]) < RUN_SPEED_PER_LEG * leg_m:
+            continue
+        for s_first, s_last in runs(single[first:last + 1]):
+            candidates.setdefault(first + (s_first + s_last) // 2, "support")
+
+    min_gap = MIN_ACTION_SECONDS * fps
+    run_min_gap = MIN_RUN_ACTION_SECONDS * fps
+    kept: list[int] = []
+    for frame in sorted(candidates, key=lambda f: (calm[f], f)):
+        gap = run_min_gap if candidates[frame] == "support" else min_gap
+        if frame < gap or frame > frame_count - 1 - gap:
+            continue
+        if all(abs(frame - other) >= (run_min_gap if candidates[other] == "support"
+                                      and candidates[frame] == "support" else gap)
+               for other in kept):
+            kept.append(frame)
+    cuts = {0: "takeStart", frame_count - 1: "takeEnd"}
+    cuts.update({frame: candidates[frame] for frame in kept})
+    cuts = _split_long(cuts, calm, double, fps)
+    frames = np.array(sorted(cuts), dtype=np.int64)
+    return Segmentation(frames, tuple(cuts[int(f)] for f in frames), energy)
+
+
+def _split_long(cuts: dict[int, str], calm: np.ndarray, double: np.ndarray,
+                fps: float) -> dict[int, str]:
+    """Add ``maxLength`` cuts until no segment is longer than :data:`MAX_ACTION_SECONDS`."""
+    max_len = MAX_ACTION_SECONDS * fps
+    min_len = int(round(MIN_ACTION_SECONDS * fps))
+    # Frames outside double support cost more than any calm double-support frame.
+    cost = calm + np.where(double, 0.0, 1.0 + float(np.max(calm, initial=0.0)))
+    pending = sorted(cuts)
+    out = dict(cuts)
+    while True:
+        frames = sorted(out)
+        long_pairs = [(a, b) for a, b in zip(frames[:-1], frames[1:]) if b - a > max_len]
+        if not long_pairs:
+            return out
+        for a, b in long_pairs:
+            inner = np.arange(a + min_len, b - min_len + 1)
+            if inner.size == 0:
+                continue
+            out[int(inner[np.argmin(cost[inner])])] = "maxLength"
+        if pending == sorted(out):
+            return out
+        pending = sorted(out)
