@@ -171,3 +171,24 @@ def test_a_mis_shaped_animation_is_refused():
     with pytest.raises(BadInput, match="do not match 4 time codes"):
         author_animation(stage, "/Anim", clip.skeleton, clip.lrot, clip.lpos, np.arange(4.0))
     assert not stage.GetPrimAtPath(Sdf.Path("/Anim"))
+
+
+def test_animation_authored_with_its_placement_composes_to_the_given_world_motion(tmp_path):
+    clip = tiny_clip(frames=6)
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    root = UsdSkel.Root.Define(stage, "/Fighter")
+    UsdGeom.Xformable(root).AddTranslateOp().Set(Gf.Vec3d(300.0, -50.0, 0.0))
+    UsdGeom.Xformable(root).AddRotateZOp().Set(30.0)
+    skeleton = author_skeleton(stage, "/Fighter/Skeleton", clip.skeleton, "Z", 0.01)
+    placement = UsdGeom.Xformable(skeleton.GetPrim()).ComputeLocalToWorldTransform(0)
+    animation = author_animation(stage, "/Fighter/Skeleton/Anim", clip.skeleton, clip.lrot,
+                                 clip.lpos, np.arange(6.0), "Z", 0.01, placement)
+    UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets(
+        [animation.GetPath()])
+    path = tmp_path / "placed.usda"
+    stage.GetRootLayer().Export(str(path))
+    back = read_animation(path)
+    np.testing.assert_allclose(back.global_transforms()[1], clip.global_transforms()[1],
+                               atol=TOLERANCE_M)

@@ -112,7 +112,7 @@ def author_skeleton(stage: Usd.Stage, path: str, skeleton: Skeleton, up_axis: st
     stage_lrot, stage_lpos = core_to_stage(rest_lrot, skeleton.offsets, skeleton.parents,
                                            up_axis, metres_per_unit)
     world_rot, world_pos = fk(stage_lrot, stage_lpos, skeleton.parents)
-    usd_skeleton = UsdSkel.Skeleton.Define(stage, Sdf.Path(path))
+    usd_skeleton = UsdSkel.Skeleton(define_leaf(stage, path, "Skeleton"))
     usd_skeleton.CreateJointsAttr(Vt.TokenArray(joint_tokens(skeleton)))
     usd_skeleton.CreateJointNamesAttr(Vt.TokenArray(joint_names(skeleton)))
     usd_skeleton.CreateRestTransformsAttr(_matrices(stage_lrot, stage_lpos))
@@ -122,12 +122,16 @@ def author_skeleton(stage: Usd.Stage, path: str, skeleton: Skeleton, up_axis: st
 
 def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.ndarray,
                      lpos: np.ndarray, time_codes: np.ndarray, up_axis: str = "Y",
-                     metres_per_unit: float = 1.0) -> UsdSkel.Animation:
+                     metres_per_unit: float = 1.0,
+                     placement: Gf.Matrix4d | np.ndarray | None = None) -> UsdSkel.Animation:
     """Define a SkelAnimation at ``path`` from ``lrot`` ``(F, J, 4)`` and ``lpos`` ``(F, J, 3)``
-    (metres, Y up) sampled at ``time_codes`` ``(F,)``.
+    (metres, Y up, world) sampled at ``time_codes`` ``(F,)``.
 
     Translations, rotations and scales (all ones) are authored at every time code, in the
     stage's units and up axis, with joint tokens identical to :func:`author_skeleton`'s.
+    ``placement`` is the bound Skeleton prim's local-to-world matrix (stage units, row
+    vectors, e.g. a placed SkelRoot's): its inverse is folded into the roots so the composed
+    joints land on the given world motion.
     """
     lrot = np.asarray(lrot, dtype=float)
     lpos = np.asarray(lpos, dtype=float)
@@ -139,10 +143,16 @@ def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.n
                        f"do not match {frames} time codes and {joint_count} joints")
     stage_lrot, stage_lpos = core_to_stage(quat_normalize(lrot), lpos, skeleton.parents,
                                            up_axis, metres_per_unit)
+    if placement is not None:
+        rotation, scale, translation = _factor_placement(placement)
+        inverse = rotation * np.array([-1.0, -1.0, -1.0, 1.0])
+        stage_lrot, stage_lpos = _rigid_to_roots(stage_lrot, stage_lpos - np.where(
+            (skeleton.parents < 0)[:, None], translation, 0.0), skeleton.parents, inverse,
+            1.0 / scale, np.zeros(3))
     rotations = stage_lrot.astype(np.float32)
     translations = stage_lpos.astype(np.float32)
     scales = Vt.Vec3hArray.FromNumpy(np.ones((joint_count, 3), dtype=np.float16))
-    animation = UsdSkel.Animation.Define(stage, Sdf.Path(path))
+    animation = UsdSkel.Animation(define_leaf(stage, path, "SkelAnimation"))
     animation.CreateJointsAttr(Vt.TokenArray(joint_tokens(skeleton)))
     translations_attr = animation.CreateTranslationsAttr()
     rotations_attr = animation.CreateRotationsAttr()
@@ -226,6 +236,19 @@ def write_take(path: str | os.PathLike, clip: Clip, up_axis: str = "Y",
     return path
 
 
+def define_leaf(stage: Usd.Stage, path: str, type_name: str) -> Usd.Prim:
+    """A ``def`` of ``type_name`` at ``path`` in the edit target, ancestors left as ``over``s.
+
+    ``Usd.Stage.DefinePrim`` would turn undefined ancestors of a delta layer into typeless
+    ``def``s (USD_NOTES), which would shadow the shot's own prims.
+    """
+    layer = stage.GetEditTarget().GetLayer()
+    spec = Sdf.CreatePrimInLayer(layer, Sdf.Path(path))
+    spec.specifier = Sdf.SpecifierDef
+    spec.typeName = type_name
+    return stage.GetPrimAtPath(path)
+
+
 def export_layer(layer: Sdf.Layer, path: str | os.PathLike) -> None:
     """Export ``layer`` to ``path`` atomically (format from the suffix)."""
     with atomic_path(path) as temp:
@@ -271,7 +294,7 @@ def _rigid_to_roots(lrot: np.ndarray, lpos: np.ndarray, parents: np.ndarray,
     return lrot, lpos
 
 
-def _factor_placement(placement: Gf.Matrix4d | None) -> tuple[np.ndarray, float, np.ndarray]:
+def _factor_placement(placement: Gf.Matrix4d | np.ndarray | None) -> tuple[np.ndarray, float, np.ndarray]:
     """Rotation quaternion, uniform scale and translation of a row-vector Gf matrix."""
     if placement is None:
         return np.array([0.0, 0.0, 0.0, 1.0]), 1.0, np.zeros(3)
