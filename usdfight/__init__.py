@@ -8,6 +8,6 @@ imported); once ``pxr`` is loaded it registers the folder with ``Plug.Registry``
 
 __version__ = "0.1.0"
 
-from usdfight.usd.schemas import register as _register_schemas  # noqa: E402
+from usdfight.usd.schemas import register as _register_schemas
 
 _register_schemas()

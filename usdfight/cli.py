@@ -41,6 +41,68 @@ def _say(args: argparse.Namespace, line: str) -> None:
 
 # --- verbs -----------------------------------------------------------------------------
 
+def _add_validate(sub) -> None:
+    p = sub.add_parser("validate", help="report every problem of fight stages",
+                       description="Open each composed stage and report every problem, one "
+                                   "line each with the prim path and the fix (usdFight checks "
+                                   "plus every pxr.UsdValidation error). Exit 0 clean, 1 "
+                                   "problems found, 2 a stage cannot be read.")
+    p.add_argument("stages", nargs="+", metavar="STAGE", help="USD stage files")
+    p.add_argument("--json", action="store_true",
+                   help="print the problems as one JSON list (file, path, check, message)")
+    p.add_argument("--quiet", action="store_true", help="no summary line on stderr")
+    p.set_defaults(run=_run_validate)
+
+
+def _run_validate(args: argparse.Namespace) -> int:
+    import json
+
+    from usdfight.errors import UnreadableFile
+    from usdfight.usd.validate import Problem, validate_file
+
+    problems, unreadable = [], []
+    for stage in args.stages:
+        try:
+            problems += validate_file(stage)
+        except UnreadableFile as exc:
+            unreadable.append(Problem("", "unreadable", str(exc), stage))
+    if args.json:
+        print(json.dumps([p.as_dict() for p in unreadable + problems], indent=2))
+    else:
+        for problem in problems:
+            print(problem.line())
+        for problem in unreadable:
+            print(f"usdfight: error: {problem.message}", file=sys.stderr)
+    _say(args, f"validate: {len(problems)} problems in {len(args.stages) - len(unreadable)} "
+               f"stages" + (f", {len(unreadable)} unreadable" if unreadable else ""))
+    if unreadable:
+        return EXIT_BAD_INPUT
+    return EXIT_PROBLEMS if problems else EXIT_OK
+
+
+def _add_inspect(sub) -> None:
+    p = sub.add_parser("inspect", help="summarise a fight stage (--json)",
+                       description="Summarise a composed stage: fighters (team, style, "
+                                   "library), libraries (actions by kind and label, pose nodes, "
+                                   "graph connectivity), counter table size, styles and weights.")
+    p.add_argument("stage", metavar="STAGE", help="a USD stage file")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(run=_run_inspect)
+
+
+def _run_inspect(args: argparse.Namespace) -> int:
+    import json
+
+    from usdfight.usd.inspect import inspect_file, summary_lines
+
+    summary = inspect_file(args.stage)
+    if args.json:
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        print("\n".join(summary_lines(summary)))
+    return EXIT_OK
+
+
 def _add_schemas(sub) -> None:
     p = sub.add_parser("schemas", help="where the usdFight schema plugin lives, for DCC environments",
                        description="Print the usdFight schema plugin folder and how to make a "
@@ -65,7 +127,7 @@ def _run_schemas(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_schemas]  # the _add_<verb> functions, in the order --help lists them
+_VERBS: list = [_add_validate, _add_inspect, _add_schemas]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:

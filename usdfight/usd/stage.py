@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import os
-import re
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd, UsdGeom
@@ -26,23 +25,29 @@ UNIT_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond")
 
 
 def tf_message(error: BaseException) -> str:
-    """The first quoted reason of a Tf error (USD's own words), on one line."""
-    text = str(error)
-    quoted = re.findall(r" : '(.*?)'\s*$", text, flags=re.MULTILINE)
-    if quoted:
-        return quoted[0].strip()
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    """The first reason of a Tf error (USD's own words, often with file:line), on one line."""
+    reasons = []
+    for chunk in str(error).split("Error in '")[1:]:
+        _, sep, reason = chunk.partition(" : '")
+        if sep:
+            reasons.append(" ".join(reason.strip().rstrip("'").split()))
+    if reasons:
+        return reasons[0]
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
     return lines[-1] if lines else type(error).__name__
 
 
-def open_stage(path: str | os.PathLike, load_payloads: bool = True) -> Usd.Stage:
-    """Open the composed stage at ``path`` (schemas checked first).
+def open_stage(path: str | os.PathLike, load_payloads: bool = True,
+               check_schemas: bool = True) -> Usd.Stage:
+    """Open the composed stage at ``path`` (schemas checked first unless ``check_schemas``
+    is false, for callers such as ``validate`` that report that problem themselves).
 
     Raises :class:`SchemasNotRegistered` when the usdFight schemas are not usable and
     :class:`UnreadableFile` (one line naming the file) when the file is missing, unreadable
     or not a USD layer.
     """
-    ensure_registered()
+    if check_schemas:
+        ensure_registered()
     path = Path(path)
     if not path.exists():
         raise UnreadableFile(f"{path}: no such file (check the path)")
