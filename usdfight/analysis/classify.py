@@ -1,0 +1,354 @@
+"""Classification of segments from the trajectories of their fast joints (paper section 3).
+
+Each action is looked at in the body frame at its first frame (x left, y up, z forward,
+origin on the floor under the hips). The joints with large acceleration decide:
+
+- **attack**: a hand (or foot) moves fast relative to the hips, away from the body, to an
+  extension far from its shoulder (hip). Its velocity direction just before impact gives
+  the label (forward: jab with the lead hand, straight with the rear one; sideways: hook;
+  upward: uppercut; for feet frontKick or roundKick); the effector's height at impact
+  against the performer's standing height gives the height; the side it arrives from,
+  mirrored into the defender's frame (the attacker's left is the defender's right), gives
+  the direction.
+- **defense**: no strike, but the head leaves its start position quickly (duck down,
+  swayBack back, slipLeft or slipRight sideways) or the hands come up in front of the head
+  (block) or sweep across it (parry).
+- **reaction**: a violent, unprepared head or hips motion (headSnap, bodyHit, stagger), or a
+  fall (knockdown) or a rise from the floor (getUp).
+- **transition**: the hips travel or the body turns (steps, turns, run, stop) or stays in
+  guard; **idle** when nothing moves and the hands are down.
+
+Every threshold is relative to the performer (standing height, arm and leg lengths) and
+every rate is per second. Each label gets a confidence from the margin of its deciding
+figure over its threshold; a segment whose deciding margin is too small is ``unknown``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from usdfight.analysis.bodyframe import to_body_frame, turn_between
+from usdfight.motion.skeleton import Skeleton
+from usdfight.records import JointMap
+
+STRIKE_SPEED_PER_ARM = 3.0 / 0.6
+"""Smallest peak hand speed relative to the hips for a punch, arm lengths per second."""
+STRIKE_EXTENSION = 0.72
+"""Smallest shoulder-to-hand distance at impact for a punch, in arm lengths."""
+KICK_SPEED_PER_LEG = 3.5 / 0.9
+"""Smallest peak foot speed relative to the hips for a kick, leg lengths per second."""
+KICK_HEIGHT = 0.30
+"""Smallest foot height at impact for a kick, in standing heights."""
+HIGH_HEIGHT = 0.75
+"""Impacts at or above this share of the standing height arrive high."""
+LOW_HEIGHT = 0.45
+"""Impacts below this share of the standing height arrive low."""
+DUCK_DROP = 0.10
+"""Head drop for a duck, in standing heights."""
+HEAD_SHIFT = 0.06
+"""Head shift back or sideways for a sway or slip, in standing heights."""
+STEP_DISTANCE = 0.12
+"""Hips travel for a step, in leg lengths."""
+TURN_ANGLE = np.radians(35.0)
+"""Heading change for a turn, radians."""
+RUN_SPEED_PER_LEG = 1.6
+"""Mean hips speed of a run, leg lengths per second."""
+IDLE_ENERGY = 0.15
+"""Mean motion energy below this share of the take median is idle (hands down) or guard."""
+UNKNOWN_CONFIDENCE = 0.2
+"""Segments whose kind decision has a smaller confidence are labelled unknown."""
+
+
+@dataclass(frozen=True)
+class TakeFeatures:
+    """Per-take arrays the classifier reads, computed once per take."""
+
+    gpos: np.ndarray
+    """``(F, J, 3)`` world joint positions, metres, floor at y = 0."""
+    heading: np.ndarray
+    """``(F,)`` smoothed facing heading, radians."""
+    energy: np.ndarray
+    """``(F,)`` motion energy, m^2/s^4."""
+    fps: float
+    """Frames per second."""
+    stand_height: float
+    """Standing head height above the floor, metres."""
+    arm_m: float
+    """Shoulder-to-hand length of a straight arm, metres."""
+    leg_m: float
+    """Hip-to-ankle length, metres."""
+    lead_side: int
+    """Which hand leads the stance over the take: 0 left (orthodox), 1 right (southpaw)."""
+
+
+def take_features(gpos: np.ndarray, heading: np.ndarray, energy: np.ndarray, fps: float,
+                  joints: JointMap) -> TakeFeatures:
+    """Per-take figures from floor-levelled positions ``(F, J, 3)`` metres and headings."""
+    stand = float(np.percentile(gpos[:, joints.head, 1], 90))
+    arm = float(np.percentile(np.concatenate([
+        np.linalg.norm(gpos[:, joints.left_hand] - gpos[:, joints.left_shoulder], axis=-1),
+        np.linalg.norm(gpos[:, joints.right_hand] - gpos[:, joints.right_shoulder], axis=-1)]),
+        99.5))
+    leg = float(np.median(np.linalg.norm(gpos[:, joints.left_hip] - gpos[:, joints.left_foot],
+                                         axis=-1)))
+    forward = np.stack([np.sin(heading), np.cos(heading)], axis=-1)
+    lead = [np.median(np.sum((gpos[:, foot][:, [0, 2]] - gpos[:, joints.hips][:, [0, 2]])
+                             * forward, axis=-1))
+            for foot in (joints.left_foot, joints.right_foot)]
+    return TakeFeatures(gpos, heading, energy, fps, max(stand, 1e-3), max(arm, 1e-3),
+                        max(leg, 1e-3), 0 if lead[0] >= lead[1] else 1)
+
+
+@dataclass(frozen=True)
+class Classification:
+    """What :func:`classify_segment` decided about one segment."""
+
+    kind: str
+    label: str
+    height: str = "none"
+    direction: str = "none"
+    range: str = "none"
+    effector: str = ""
+    hit_frame: int = -1
+    reach_m: float = 0.0
+    impact_speed: float = 0.0
+    root_delta: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turn: float = 0.0
+    confidence: float = 1.0
+    protect: tuple[float, float] = (0.0, 0.0)
+
+
+def _margin(value: float, threshold: float) -> float:
+    """Confidence in [0, 1] of ``value >= threshold``: 0.5 at the threshold, 1 at twice it."""
+    if threshold <= 0:
+        return 1.0
+    return float(np.clip(0.5 + 0.5 * (value - threshold) / threshold, 0.0, 1.0))
+
+
+def _speed(points: np.ndarray, fps: float) -> np.ndarray:
+    """Speed ``(N,)`` of ``(N, 3)`` points, metres per second."""
+    if len(points) < 2:
+        return np.zeros(len(points))
+    return np.linalg.norm(np.gradient(points, axis=0), axis=-1) * fps
+
+
+def _height_class(y: float, stand: float) -> str:
+    ratio = y / stand
+    return "high" if ratio >= HIGH_HEIGHT else "low" if ratio < LOW_HEIGHT else "middle"
+
+
+def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
+                     start: int, end: int, energy_median: float) -> Classification:
+    """Kind, label and figures of frames ``start`` to ``end`` (inclusive) of a take."""
+    fps = features.fps
+    gpos = features.gpos[start:end + 1]
+    origin = gpos[0, joints.hips]
+    heading0 = float(features.heading[start])
+    body = to_body_frame(gpos, origin, heading0)
+    hips = body[:, joints.hips]
+    root_delta = (float(hips[-1, 0]), 0.0, float(hips[-1, 2]))
+    turn = turn_between(heading0, float(features.heading[end]))
+    common = dict(root_delta=root_delta, turn=turn)
+    stand, arm, leg = features.stand_height, features.arm_m, features.leg_m
+
+    attack = _best_attack(features, skeleton, joints, body, fps, start)
+    if attack is not None:
+        return Classification(**attack, **common)
+
+    head = body[:, joints.head] - body[0, joints.head]
+    hips_y = body[:, joints.hips, 1]
+    head_speed = _speed(body[:, joints.head] - body[:, joints.hips], fps)
+    hips_travel = float(np.hypot(*root_delta[::2]))
+    mean_hips_speed = float(np.mean(_speed(hips * np.array([1.0, 0.0, 1.0]), fps)))
+    duration = (end - start) / fps
+
+    # Falls and rises first: nothing else moves the hips that far vertically.
+    drop = float(hips_y[0] - hips_y.min())
+    if drop > 0.35 * leg and hips_y[-1] < hips_y[0] - 0.3 * leg:
+        return Classification("reaction", "knockdown", confidence=_margin(drop, 0.35 * leg),
+                              **common)
+    if hips_y[0] < hips_y.max() - 0.35 * leg and hips_y[0] < 0.6 * leg:
+        return Classification("reaction", "getUp", confidence=0.8, **common)
+
+    defense = _best_defense(features, joints, body, head, head_speed, fps)
+    if defense is not None:
+        return Classification(**defense, **common)
+
+    if mean_hips_speed > RUN_SPEED_PER_LEG * leg:
+        return Classification("transition", "run",
+                              confidence=_margin(mean_hips_speed, RUN_SPEED_PER_LEG * leg),
+                              **common)
+    start_speed = float(np.mean(_speed(hips[: max(3, len(hips) // 4)], fps)))
+    end_speed = float(np.mean(_speed(hips[-max(3, len(hips) // 4):], fps)))
+    if start_speed > RUN_SPEED_PER_LEG * leg and end_speed < 0.5 * start_speed:
+        return Classification("transition", "stop", confidence=0.7, **common)
+    if abs(turn) >= TURN_ANGLE and abs(turn) * leg > hips_travel:
+        return Classification("transition", "turnLeft" if turn > 0 else "turnRight",
+                              confidence=_margin(abs(turn), TURN_ANGLE), **common)
+    if hips_travel >= STEP_DISTANCE * leg:
+        dx, dz = root_delta[0], root_delta[2]
+        label = ("stepForward" if dz > 0 else "stepBack") if abs(dz) >= abs(dx) else \
+            ("stepLeft" if dx > 0 else "stepRight")
+        return Classification("transition", label,
+                              confidence=_margin(hips_travel, STEP_DISTANCE * leg), **common)
+    mean_energy = float(np.mean(features.energy[start:end + 1]))
+    hands_up = float(np.mean([np.median(body[:, hand, 1]) for hand in
+                              (joints.left_hand, joints.right_hand)])) / stand
+    calm = mean_energy < IDLE_ENERGY * energy_median
+    if calm and hands_up < 0.65:
+        return Classification("idle", "idle", confidence=0.8, **common)
+    confidence = 0.7 if hands_up >= 0.7 else 0.5
+    del duration
+    return Classification("transition", "guard", confidence=confidence, **common)
+
+
+def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
+                 body: np.ndarray, fps: float, start: int) -> dict | None:
+    """The strongest strike of the segment as Classification fields, or ``None``."""
+    stand, arm, leg = features.stand_height, features.arm_m, features.leg_m
+    hips = body[:, joints.hips]
+    best: dict | None = None
+    best_score = 0.0
+    limbs = ((joints.left_hand, joints.left_shoulder, 0, "hand"),
+             (joints.right_hand, joints.right_shoulder, 1, "hand"),
+             (joints.left_foot, joints.left_hip, 0, "foot"),
+             (joints.right_foot, joints.right_hip, 1, "foot"))
+    for effector, base, side, limb in limbs:
+        rel = body[:, effector] - hips
+        speed = _speed(rel, fps)
+        if len(speed) < 4:
+            continue
+        limb_len = arm if limb == "hand" else leg
+        speed_limit = (STRIKE_SPEED_PER_ARM * arm) if limb == "hand" else KICK_SPEED_PER_LEG * leg
+        peak = int(np.argmax(speed))
+        if speed[peak] < speed_limit:
+            continue
+        extension = np.linalg.norm(body[:, effector] - body[:, base], axis=-1) / limb_len
+        # Impact: the first frame after the speed peak where the limb reaches 95% of its
+        # largest extension within 0.25 s, or the extension maximum itself.
+        window_end = min(len(extension), peak + int(round(0.25 * fps)) + 1)
+        window_start = max(0, peak - int(round(0.1 * fps)))
+        window = extension[window_start:window_end]
+        top = window_start + int(np.argmax(window))
+        reach_ext = float(extension[top])
+        hit = window_start + int(np.flatnonzero(window >= 0.95 * reach_ext)[0])
+        if limb == "hand" and reach_ext < STRIKE_EXTENSION:
+            continue
+        point = body[hit, effector]
+        if limb == "foot" and point[1] < KICK_HEIGHT * stand:
+            continue
+        # Velocity direction over the last 0.1 s before impact, body frame.
+        before = max(0, hit - int(round(0.1 * fps)))
+        travel = body[hit, effector] - body[before, effector]
+        if np.linalg.norm(travel) < 1e-6:
+            continue
+        direction = travel / np.linalg.norm(travel)
+        # The strike must go out from the body: forward or to the side at chest level.
+        if direction[2] < -0.3 or point[2] < 0.1 * limb_len:
+            continue
+        # Both hands mirroring each other (jumping jacks, stretches) is not a punch.
+        if limb == "hand":
+            other = joints.right_hand if side == 0 else joints.left_hand
+            other_speed = _speed(body[:, other] - hips, fps)
+            if other_speed[peak] > 0.8 * speed[peak]:
+                continue
+        score = float(speed[peak] / speed_limit)
+        if score <= best_score:
+            continue
+        lateral, up, forward = abs(direction[0]), direction[1], direction[2]
+        if limb == "hand":
+            if up > 0.6 and up > forward:
+                label, arrive = "uppercut", "upwards"
+                margin = up - max(forward, lateral)
+            elif lateral > forward and lateral > 0.35:
+                label = "hook"
+                margin = lateral - forward
+                arrive = "right" if direction[0] < 0 else "left"
+            else:
+                label = "jab" if side == features.lead_side else "straight"
+                margin = forward - max(lateral, up)
+                arrive = "middle"
+            rng = "short" if label in ("hook", "uppercut") else "long"
+        else:
+            if lateral > forward:
+                label, margin = "roundKick", lateral - forward
+                arrive = "right" if direction[0] < 0 else "left"
+            else:
+                label, margin, arrive = "frontKick", forward - lateral, "middle"
+            rng = "long"
+        world_speed = _speed(features.gpos[:, effector][start:start + len(body)], fps)
+        confidence = float(np.clip(min(_margin(score, 1.0) + 0.25, 0.5 + margin), 0.0, 1.0))
+        best_score = score
+        best = dict(kind="attack", label=label, height=_height_class(float(point[1]), stand),
+                    direction=arrive, range=rng, effector=skeleton.names[effector],
+                    hit_frame=int(hit), reach_m=float(np.hypot(point[0], point[2])),
+                    impact_speed=float(world_speed[hit]), confidence=confidence)
+    return best
+
+
+def _best_defense(features: TakeFeatures, joints: JointMap, body: np.ndarray, head: np.ndarray,
+                  head_speed: np.ndarray, fps: float) -> dict | None:
+    """A head evasion or hand defense as Classification fields, or ``None``."""
+    stand = features.stand_height
+    if len(head) < 4:
+        return None
+    drop = -float(head[:, 1].min())
+    back = -float(head[:, 2].min())
+    left = float(head[:, 0].max())
+    right = -float(head[:, 0].min())
+    candidates = [
+        (drop / (DUCK_DROP * stand), "duck", "high", "middle", np.argmin(head[:, 1]), 1),
+        (back / (HEAD_SHIFT * stand), "swayBack", "high", "upwards", np.argmin(head[:, 2]), 2),
+        (left / (HEAD_SHIFT * stand), "slipLeft", "high", "middle", np.argmax(head[:, 0]), 0),
+        (right / (HEAD_SHIFT * stand), "slipRight", "high", "middle", np.argmin(head[:, 0]), 0),
+    ]
+    score, label, height, direction, extreme, axis = max(candidates, key=lambda c: c[0])
+    # An evasion returns (or at least is quick): the head moves out fast, not a slow drift.
+    quick = float(np.max(head_speed)) > 0.6 * features.leg_m
+    if score >= 1.0 and quick:
+        amount = np.abs(head[:, axis]) if axis != 1 else -head[:, 1]
+        protect = _interval_above(amount, 0.5 * float(amount[extreme]), fps)
+        return dict(kind="defense", label=label, height=height, direction=direction,
+                    confidence=_margin(score, 1.0), protect=protect)
+    # Hands: a block brings both hands (or one) up in front of the face and holds them;
+    # a parry sweeps one hand across the front.
+    head_y = body[:, joints.head, 1]
+    for hand, side in ((joints.left_hand, "left"), (joints.right_hand, "right")):
+        rel = body[:, hand] - body[:, joints.hips]
+        speed = _speed(rel, fps)
+        lateral = float(np.ptp(body[:, hand, 0]))
+        near_face = (np.abs(body[:, hand, 1] - head_y) < 0.1 * stand) & \
+            (body[:, hand, 2] > body[:, joints.head, 2])
+        if speed.max() > 1.2 * features.arm_m * 2 and lateral > 0.12 * stand and near_face.any():
+            protect = _interval_mask(near_face, fps)
+            # A hand sweeping across protects against arrivals on the other side too: middle.
+            return dict(kind="defense", label="parry", height="high", direction="middle",
+                        effector="", confidence=0.55, protect=protect)
+    both_up = np.all([(np.abs(body[:, h, 1] - head_y) < 0.12 * stand) for h in
+                      (joints.left_hand, joints.right_hand)], axis=0)
+    raised = float(np.mean(body[0, [joints.left_hand, joints.right_hand], 1]))
+    if both_up.mean() > 0.4 and raised < float(np.mean(head_y)) - 0.15 * stand:
+        return dict(kind="defense", label="block", height="high", direction="middle",
+                    confidence=0.55, protect=_interval_mask(both_up, fps))
+    return None
+
+
+def _interval_above(amount: np.ndarray, level: float, fps: float) -> tuple[float, float]:
+    """Seconds from the first to the last frame where ``amount`` is at least ``level``."""
+    return _interval_mask(amount >= level, fps)
+
+
+def _interval_mask(mask: np.ndarray, fps: float) -> tuple[float, float]:
+    """Seconds of the first and last True frame of ``mask`` (``(0, 0)`` when none)."""
+    frames = np.flatnonzero(mask)
+    if frames.size == 0:
+        return (0.0, 0.0)
+    return (float(frames[0] / fps), float(frames[-1] / fps))
+
+
+def smooth_positions(gpos: np.ndarray, fps: float, seconds: float = 0.015) -> np.ndarray:
+    """``(F, J, 3)`` positions Gaussian-smoothed over ``seconds`` (sigma) against capture noise."""
+    return gaussian_filter1d(gpos, max(seconds * fps, 1e-3), axis=0, mode="nearest")

@@ -1,0 +1,183 @@
+"""From takes to a motion library: segment, classify, cluster poses, repair, match counters.
+
+:func:`build_library` is the whole of ``usdfight ingest`` short of file I/O: it reads only
+the clips' arrays (never labels or answer sheets) and returns a
+:class:`usdfight.records.MotionLibrary` plus a report dict the command line prints.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter as Tally
+from typing import Callable
+
+import numpy as np
+
+from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment
+from usdfight.analysis.joints import detect_joints
+from usdfight.errors import BadInput
+from usdfight.motion.skeleton import Clip
+from usdfight.records import Action, MotionLibrary, PoseNode
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[str, float], None]
+"""``progress(step, share_done)`` callback, share in [0, 1]."""
+
+
+def _check_clip(clip: Clip) -> None:
+    """Raise :class:`BadInput` for clips the analysis cannot use."""
+    if clip.frame_count < 2:
+        raise BadInput(f"{clip.name or 'take'}: has {clip.frame_count} frame(s); a take needs "
+                       "at least a second of capture")
+    if not (np.all(np.isfinite(clip.lrot)) and np.all(np.isfinite(clip.lpos))):
+        raise BadInput(f"{clip.name or 'take'}: holds NaN or infinite values; re-export the take")
+    if not np.isfinite(clip.fps) or clip.fps <= 0:
+        raise BadInput(f"{clip.name or 'take'}: frame rate {clip.fps} is not positive")
+
+
+def floor_level(gpos: np.ndarray, feet: tuple[int, ...]) -> float:
+    """Height of the floor, metres: the 2nd percentile of the lowest foot joint per frame."""
+    return float(np.percentile(np.min(gpos[:, list(feet), 1], axis=1), 2.0))
+
+
+def body_pose(gpos_frame: np.ndarray, hips: int, heading: float) -> np.ndarray:
+    """``(J, 3)`` floor-levelled world pose in the body frame at that frame, metres."""
+    return bodyframe.to_body_frame(gpos_frame, gpos_frame[hips], heading)
+
+
+def build_library(clips: list[Clip], name: str, performer: str,
+                  joint_overrides: dict[str, str] | None = None,
+                  style_tags: tuple[str, ...] = (), progress: Progress | None = None,
+                  source: str = "") -> tuple[MotionLibrary, dict]:
+    """Analyse ``clips`` (one performer, one skeleton, metres, Y up) into a motion library.
+
+    Returns the library and a report: per take the cut rules used, actions by kind and
+    label, the graph's size and LSCC share before and after repair, re-attachments and
+    trims, the largest node radius, and the counter matching figures.
+    """
+    if not clips:
+        raise BadInput("no takes given; pass at least one BVH or USD take")
+    skeleton = clips[0].skeleton
+    for clip in clips:
+        _check_clip(clip)
+        if clip.skeleton.names != skeleton.names:
+            raise BadInput(f"{clip.name}: its joints differ from {clips[0].name}'s; one library "
+                           "holds one skeleton, ingest the takes into separate libraries")
+        if abs(clip.fps - clips[0].fps) > 1e-6:
+            raise BadInput(f"{clip.name}: {clip.fps} fps differs from {clips[0].name}'s "
+                           f"{clips[0].fps} fps; resample the takes to one frame rate")
+    fps = float(clips[0].fps)
+    joints = detect_joints(skeleton, joint_overrides)
+    say = progress or (lambda step, share: None)
+
+    raw: list[tuple[int, int, int, classify.Classification]] = []
+    take_reports = []
+    feature_sets = []
+    boundary_poses: list[np.ndarray] = []
+    for take_index, clip in enumerate(clips):
+        say(f"take {take_index + 1}/{len(clips)}: forward kinematics", take_index / len(clips))
+        gpos = clip.global_transforms()[1]
+        gpos[..., 1] -= floor_level(gpos, joints.feet())
+        contact = contacts.foot_contacts(gpos, fps, joints)
+        leg = contacts.leg_length(gpos, joints)
+        cut = segment.segment_take(gpos, fps, contact, joints.hips, leg)
+        heading = bodyframe.smooth_headings(bodyframe.headings(gpos, joints), fps)
+        features = classify.take_features(gpos, heading, cut.energy, fps, joints)
+        feature_sets.append(features)
+        median = float(np.median(cut.energy))
+        segments = cut.segments()
+        say(f"take {take_index + 1}/{len(clips)}: classifying {len(segments)} segments",
+            (take_index + 0.5) / len(clips))
+        for start, end in segments:
+            raw.append((take_index, start, end,
+                        classify.classify_segment(features, skeleton, joints, start, end, median)))
+        take_reports.append({"take": clip.name, "frames": clip.frame_count,
+                             "seconds": clip.duration, "segments": len(segments),
+                             "cuts": cut.rule_counts(),
+                             "double_support_share": float(np.mean(np.all(contact, axis=1)))})
+
+    say("clustering poses", 0.9)
+    poses = []
+    for take_index, start, end, _ in raw:
+        features = feature_sets[take_index]
+        for frame in (start, end):
+            poses.append(body_pose(features.gpos[frame], joints.hips, features.heading[frame]))
+    poses_arr = np.array(poses) if poses else np.zeros((0, skeleton.joint_count, 3))
+    labels = graph.cluster_poses(poses_arr)
+    node_count = int(labels.max()) + 1 if labels.size else 0
+    centres = np.array([poses_arr[labels == n].mean(axis=0) for n in range(node_count)])
+    radii = [float(graph.rms_distance(poses_arr[labels == n], centres[n]).max())
+             for n in range(node_count)]
+    starts, ends = labels[0::2], labels[1::2]
+    new_starts, new_ends, keep, repair = graph.repair_graph(centres, starts, ends)
+
+    # Renumber nodes used by kept actions, in order of first use.
+    used: dict[int, int] = {}
+    for keep_it, a, b in zip(keep, new_starts, new_ends):
+        if keep_it:
+            used.setdefault(int(a), len(used))
+            used.setdefault(int(b), len(used))
+    members = Tally(int(n) for n in labels)
+    nodes = [PoseNode(f"n{new:03d}", centres[old].astype(float), members[old], radii[old])
+             for old, new in sorted(used.items(), key=lambda item: item[1])]
+
+    actions: list[Action] = []
+    for keep_it, (take_index, start, end, result), a, b in zip(keep, raw, new_starts, new_ends):
+        if not keep_it:
+            continue
+        actions.append(Action(
+            name=f"a{len(actions):04d}", take=take_index, start=start, end=end,
+            kind=result.kind, label=result.label, height=result.height,
+            direction=result.direction, range=result.range, effector=result.effector,
+            hit_frame=result.hit_frame, reach_m=result.reach_m,
+            impact_speed=result.impact_speed, root_delta=result.root_delta, turn=result.turn,
+            confidence=result.confidence, start_node=used[int(a)], end_node=used[int(b)],
+            protect=result.protect))
+
+    say("matching attacks and defenses", 0.95)
+    trajectories = _trajectories(actions, feature_sets, joints, skeleton)
+    rows, counter_report = counters.match_counters(actions, trajectories, fps)
+
+    library = MotionLibrary(name=name, performer=performer, skeleton=skeleton, joints=joints,
+                            takes=list(clips), actions=actions, nodes=nodes, counters=rows,
+                            style_tags=tuple(style_tags), fps=fps, source=source)
+    kept_radii = [node.rms_radius for node in nodes]
+    report = {
+        "takes": take_reports,
+        "actions": len(actions),
+        "by_kind": dict(sorted(Tally(a.kind for a in actions).items())),
+        "by_label": dict(sorted(Tally(a.label for a in actions).items())),
+        "unknown": sum(a.kind == "unknown" for a in actions),
+        "nodes": len(nodes),
+        "max_node_rms_m": max(kept_radii) if kept_radii else 0.0,
+        "lscc_share_before_repair": repair.lscc_share_before,
+        "lscc_share_after_repair": repair.lscc_share_after,
+        "reattached": len(repair.reattached),
+        "trimmed": len(repair.trimmed),
+        "trimmed_segments": [(raw[i][0], raw[i][1], raw[i][2]) for i in repair.trimmed],
+        "counters": counter_report,
+    }
+    say("done", 1.0)
+    return library, report
+
+
+def _trajectories(actions: list[Action], feature_sets: list[classify.TakeFeatures],
+                  joints, skeleton) -> counters.Trajectories:
+    """Body-frame effector paths of attacks and target paths of defenses, for the replay."""
+    effector: dict[str, np.ndarray] = {}
+    targets: dict[str, dict[str, np.ndarray]] = {}
+    for action in actions:
+        features = feature_sets[action.take]
+        gpos = features.gpos[action.start:action.end + 1]
+        body = bodyframe.to_body_frame(gpos, gpos[0, joints.hips],
+                                       float(features.heading[action.start]))
+        if action.kind == "attack":
+            effector[action.name] = body[:, skeleton.index(action.effector)]
+        elif action.kind == "defense":
+            torso = 0.5 * (body[:, joints.hips] + 0.5 * (body[:, joints.left_shoulder]
+                                                         + body[:, joints.right_shoulder]))
+            targets[action.name] = {
+                "high": body[:, joints.head], "middle": torso, "low": body[:, joints.hips],
+                "hands": body[:, [joints.left_hand, joints.right_hand]]}
+    return counters.Trajectories(effector, targets)
