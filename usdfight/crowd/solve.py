@@ -1,0 +1,392 @@
+"""The crowd solve: windows, groups, parallel solving, resume, and assembling one result.
+
+:func:`solve_crowd` cuts the shot into planning windows (:mod:`usdfight.crowd.windows`),
+forms fight groups at every window start (:mod:`usdfight.crowd.grouping`), solves the
+groups of a window independently (in this process, a process pool or a Dask cluster, see
+:mod:`usdfight.crowd.parallel`), and joins every window to the last. After each window the
+pieces are saved atomically to a work folder, so a solve killed at any moment continues
+with ``resume=True`` from the last completed window and gives the same bytes as one that
+never stopped. Farm tasks (:mod:`usdfight.crowd.tasks`) run one shard of one window each
+and write the same files.
+
+Everything random is seeded from the shot seed, the window index and the group's prim
+paths, and every piece is assembled in prim-path order, so one worker, many workers and a
+Dask cluster give identical results.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import pickle
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from usdfight import records
+from usdfight.crowd.grouping import FightGroup, Grouping, form_groups, opponents_in_group
+from usdfight.crowd.pieces import (
+    GroupPiece,
+    GroupTask,
+    Solver,
+    group_seed,
+    load_pieces,
+    save_pieces,
+)
+from usdfight.crowd.windows import BLEND_SECONDS, Window, floor_state, plan_windows
+from usdfight.errors import BadInput
+from usdfight.fileio import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+WORK_FORMAT = 1
+"""Version of the work-folder layout; a folder of another version is not resumed."""
+
+
+@dataclass(frozen=True)
+class CrowdSettings:
+    """What a crowd solve needs besides the fighters and libraries."""
+
+    frame_count: int
+    """Frames to solve."""
+    fps: float
+    """Frames per second of the shot."""
+    seed: int = 0
+    """The shot seed."""
+    grouping_radius: float = 4.0
+    """Fighters closer than this (metres) form one fight group (``fight:groupingRadius``)."""
+    regroup_interval: float = 2.0
+    """Planning-window length: groups are re-formed this often, seconds
+    (``fight:regroupInterval``)."""
+    budget_nodes: int | None = None
+    """Planner node budget per decision, None for its default."""
+    blend_seconds: float = BLEND_SECONDS
+    """Length of the offset blend at window boundaries, seconds."""
+
+    @property
+    def blend_frames(self) -> int:
+        """The blend length in frames (at least 1)."""
+        return max(round(self.blend_seconds * self.fps), 1)
+
+    def windows(self) -> list[Window]:
+        """The planning windows of the shot."""
+        return plan_windows(self.frame_count, self.fps, self.regroup_interval)
+
+
+@dataclass(frozen=True)
+class WindowProgress:
+    """What a progress callback hears after every completed window."""
+
+    window: int
+    """Index of the window just completed."""
+    windows: int
+    """Number of windows."""
+    frames_done: int
+    """Frames of the shot solved so far."""
+    frames_total: int
+    """Frames of the shot."""
+    groups: int
+    """Fight groups solved in the window (idle fighters not counted)."""
+    elapsed_s: float
+    """Wall seconds since the solve started."""
+    remaining_s: float
+    """Estimated wall seconds left, from the pace of the windows solved in this run."""
+    resumed: bool
+    """True when the window was read back from the work folder rather than solved."""
+
+    def as_json(self) -> str:
+        """One JSON line (the ``--json-progress`` format)."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def fingerprint(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
+                settings: CrowdSettings) -> str:
+    """SHA-256 of everything that decides a crowd result (fighters, libraries, settings):
+    a work folder made for another input is never resumed."""
+    digest = hashlib.sha256()
+    digest.update(f"usdfight-crowd-{WORK_FORMAT}".encode())
+    digest.update(pickle.dumps((sorted(fighters, key=lambda f: f.path), settings), protocol=4))
+    for key in sorted(libraries):
+        library = libraries[key]
+        digest.update(key.encode())
+        digest.update(pickle.dumps((library.actions, library.counters, library.fps), protocol=4))
+        for take in library.takes:
+            digest.update(np.ascontiguousarray(take.lrot).tobytes())
+            digest.update(np.ascontiguousarray(take.lpos).tobytes())
+    return digest.hexdigest()
+
+
+@dataclass
+class CrowdState:
+    """Where every fighter stands at a window boundary, and the groups that led there."""
+
+    positions: dict[str, tuple[float, float]]
+    """Floor (x, z), metres."""
+    headings: dict[str, float]
+    """Heading, radians."""
+    poses: dict[str, tuple[np.ndarray, np.ndarray]]
+    """Last frame ``(lrot (J, 4), lpos (J, 3))`` per fighter; empty at the shot start."""
+    grouping: Grouping | None
+    """The groups of the window just completed, None at the shot start."""
+
+
+def initial_state(fighters: list[records.Fighter]) -> CrowdState:
+    """The state at the first frame: the fighters where the shot places them."""
+    return CrowdState({f.path: tuple(f.position) for f in fighters},
+                      {f.path: float(f.heading) for f in fighters}, {}, None)
+
+
+def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter]) -> CrowdState:
+    """The state at the end of a window from its pieces."""
+    positions, headings, poses = {}, {}, {}
+    members = []
+    idle = []
+    for piece in pieces:
+        for path in piece.members:
+            rot, pos = piece.lrot[path][-1], piece.lpos[path][-1]
+            positions[path], headings[path] = floor_state(rot[0], pos[0])
+            poses[path] = (rot, pos)
+        if piece.idle:
+            idle.extend(piece.members)
+        else:
+            members.append(FightGroup(piece.members, piece.engaged))
+    missing = [f.path for f in fighters if f.path not in positions]
+    if missing:
+        raise BadInput(f"crowd work file lacks fighter {missing[0]}: delete the work folder "
+                       "and solve again")
+    members.sort(key=lambda group: group.members)
+    return CrowdState(positions, headings, poses, Grouping(tuple(members), tuple(sorted(idle))))
+
+
+def group_window(fighters: list[records.Fighter], state: CrowdState,
+                 settings: CrowdSettings) -> Grouping:
+    """The fight groups of the window starting at ``state``."""
+    paths = [f.path for f in fighters]
+    positions = np.array([state.positions[p] for p in paths], dtype=float)
+    return form_groups(paths, [f.team for f in fighters], positions, settings.grouping_radius,
+                       previous=state.grouping, opponents=[tuple(f.opponents) for f in fighters])
+
+
+def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: Grouping,
+                 window: Window, settings: CrowdSettings, last_window: bool) -> list[GroupTask]:
+    """One task per group (and per idle fighter) of ``window``, in prim-path order."""
+    by_path = {f.path: f for f in fighters}
+    paths = [f.path for f in fighters]
+    teams = [f.team for f in fighters]
+    explicit = [tuple(f.opponents) for f in fighters]
+
+    def placed(path: str, opponents: tuple[str, ...]) -> records.Fighter:
+        return dataclasses.replace(by_path[path], position=state.positions[path],
+                                   heading=state.headings[path], opponents=opponents)
+
+    tasks = []
+    common = {"window": window, "fps": settings.fps, "blend_frames": settings.blend_frames,
+                  "last_window": last_window, "budget_nodes": settings.budget_nodes}
+    for group in grouping.groups:
+        in_group = opponents_in_group(group, paths, teams, explicit)
+        tasks.append(GroupTask(
+            members=group.members,
+            fighters=tuple(placed(p, in_group[p]) for p in group.members),
+            seed=group_seed(settings.seed, window.index, group.members),
+            previous_pose={p: state.poses[p] for p in group.members if p in state.poses},
+            engaged=group.engaged, **common))
+    for path in grouping.idle:
+        tasks.append(GroupTask(
+            members=(path,), fighters=(placed(path, ()),),
+            seed=group_seed(settings.seed, window.index, (path,)),
+            previous_pose={path: state.poses[path]} if path in state.poses else {},
+            idle=True, engaged=False, **common))
+    tasks.sort(key=lambda task: task.members)
+    return tasks
+
+
+class WorkFolder:
+    """The files of a crowd solve in progress: ``manifest.json`` and one ``wNNNN.npz`` per
+    completed window (or ``wNNNN.sSS.npz`` per shard for farm tasks)."""
+
+    def __init__(self, path: str | Path, digest: str):
+        self.path = Path(path)
+        self.digest = digest
+
+    def manifest(self) -> dict | None:
+        """The manifest, or None when absent or unreadable."""
+        try:
+            return json.loads((self.path / "manifest.json").read_text())
+        except (OSError, ValueError):
+            return None
+
+    def matches(self) -> bool:
+        """Whether the folder belongs to this very input."""
+        manifest = self.manifest()
+        return bool(manifest) and manifest.get("fingerprint") == self.digest \
+            and manifest.get("format") == WORK_FORMAT
+
+    def start(self, fresh: bool, extra: dict | None = None) -> None:
+        """Create the folder; with ``fresh`` (or a foreign folder) clear it first."""
+        if self.path.exists() and (fresh or not self.matches()):
+            if self.path.exists() and not fresh:
+                log.warning("%s belongs to another input; starting over", self.path)
+            shutil.rmtree(self.path)
+        self.path.mkdir(parents=True, exist_ok=True)
+        if not self.matches():
+            manifest = {"format": WORK_FORMAT, "fingerprint": self.digest}
+            manifest.update(extra or {})
+            atomic_write_text(self.path / "manifest.json",
+                              json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+
+    def window_file(self, window: int) -> Path:
+        """The file of a completed window."""
+        return self.path / f"w{window:04d}.npz"
+
+    def shard_file(self, window: int, shard: int) -> Path:
+        """The file of one shard of a window (farm tasks)."""
+        return self.path / f"w{window:04d}.s{shard:02d}.npz"
+
+    def load_window(self, window: int, shards: int = 0) -> list[GroupPiece] | None:
+        """The pieces of a completed window (whole-window file, else all its shards), or
+        None when the window is not complete."""
+        whole = self.window_file(window)
+        if whole.exists():
+            return load_pieces(whole)[0]
+        if shards:
+            files = [self.shard_file(window, s) for s in range(shards)]
+            if all(f.exists() for f in files):
+                pieces = [piece for f in files for piece in load_pieces(f)[0]]
+                pieces.sort(key=lambda piece: piece.members)
+                return pieces
+        return None
+
+
+def run_window(tasks: list[GroupTask], libraries: dict[str, records.MotionLibrary],
+               runner: Callable | None, solver: Solver | None) -> list[GroupPiece]:
+    """Solve ``tasks`` with ``runner`` (None: one after the other here), in task order."""
+    if runner is None:
+        from usdfight.crowd.pieces import solve_group
+        return [solve_group(task, libraries, solver) for task in tasks]
+    return runner(tasks)
+
+
+def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
+                settings: CrowdSettings, work_dir: str | Path | None = None,
+                workers: int = 1, scheduler: str | None = None, resume: bool = False,
+                progress: Callable[[WindowProgress], None] | None = None,
+                solver: Solver | None = None, keep_work: bool = False) -> records.BoutResult:
+    """Solve a crowd shot window by window; returns one BoutResult over the whole shot.
+
+    ``workers`` is the process count (1: this process; 0: every core); ``scheduler`` a Dask
+    scheduler address (``tcp://host:port``) that takes over from the pool; ``work_dir``
+    keeps the completed windows (required for ``resume``), removed at the end unless
+    ``keep_work``; ``progress`` hears every completed window; ``solver`` replaces
+    :func:`usdfight.plan.solve_bout` (same signature).
+    """
+    from usdfight.crowd.parallel import TaskRunner
+
+    if not fighters:
+        raise BadInput("the shot has no fighters: apply FightAvatarAPI to SkelRoots")
+    shot_order = list(fighters)
+    fighters = sorted(fighters, key=lambda f: f.path)
+    windows = settings.windows()
+    folder = None
+    if work_dir is not None:
+        folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings))
+        folder.start(fresh=not resume, extra={"windows": len(windows)})
+    elif resume:
+        raise BadInput("--resume needs a work folder (the solve's output folder)")
+    started = time.perf_counter()
+    solved_windows = 0
+    solved_seconds = 0.0
+    state = initial_state(fighters)
+    all_pieces: list[list[GroupPiece]] = []
+    with TaskRunner(libraries, workers=workers, scheduler=scheduler, solver=solver) as runner:
+        for window in windows:
+            window_started = time.perf_counter()
+            pieces = folder.load_window(window.index) if (folder and resume) else None
+            resumed = pieces is not None
+            if pieces is None:
+                grouping = group_window(fighters, state, settings)
+                tasks = window_tasks(fighters, state, grouping, window, settings,
+                                     last_window=window.index == len(windows) - 1)
+                pieces = runner.run(tasks)
+                if folder is not None:
+                    save_pieces(folder.window_file(window.index), pieces)
+                solved_windows += 1
+                solved_seconds += time.perf_counter() - window_started
+            all_pieces.append(pieces)
+            state = state_after(pieces, fighters)
+            if progress is not None:
+                left = len(windows) - window.index - 1
+                pace = solved_seconds / solved_windows if solved_windows else 0.0
+                progress(WindowProgress(
+                    window=window.index, windows=len(windows), frames_done=window.stop + 1,
+                    frames_total=settings.frame_count,
+                    groups=sum(1 for piece in pieces if not piece.idle),
+                    elapsed_s=round(time.perf_counter() - started, 3),
+                    remaining_s=round(pace * left, 3), resumed=resumed))
+    result = assemble_pieces(all_pieces, shot_order, libraries, settings, windows)
+    if folder is not None and not keep_work:
+        shutil.rmtree(folder.path, ignore_errors=True)
+    return result
+
+
+def _merge_numbers(into: dict, more: dict) -> None:
+    """Add the numbers of ``more`` into ``into`` (recursing into dicts; lists are joined;
+    other values keep the first seen)."""
+    for key in sorted(more):
+        value = more[key]
+        if isinstance(value, dict):
+            _merge_numbers(into.setdefault(key, {}), value)
+        elif isinstance(value, bool):
+            into.setdefault(key, value)
+        elif isinstance(value, (int, float)) and isinstance(into.get(key, 0), (int, float)):
+            into[key] = into.get(key, 0) + value
+        elif isinstance(value, list):
+            into[key] = list(into.get(key, [])) + value
+        else:
+            into.setdefault(key, value)
+
+
+def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[records.Fighter],
+                    libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
+                    windows: list[Window]) -> records.BoutResult:
+    """Join the windows' pieces into one BoutResult over the shot (motions in the order of
+    ``fighters``; each window after the first contributes its frames after the shared one)."""
+    from usdfight.crowd.metrics import crowd_figures
+
+    rot_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
+    pos_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
+    launches: dict[str, list[records.Launch]] = {f.path: [] for f in fighters}
+    summaries: dict[str, dict] = {f.path: {} for f in fighters}
+    events: list[records.Event] = []
+    stats: dict = {}
+    for w, pieces in enumerate(window_pieces):
+        for piece in pieces:
+            for path in piece.members:
+                first = 0 if w == 0 else 1
+                rot_parts[path].append(piece.lrot[path][first:])
+                pos_parts[path].append(piece.lpos[path][first:])
+                launches[path].extend(piece.launches[path])
+                _merge_numbers(summaries[path], piece.summaries.get(path, {}))
+            events.extend(piece.events)
+            _merge_numbers(stats, piece.stats)
+    motions = []
+    for fighter in fighters:
+        library = libraries[fighter.library]
+        lrot = np.concatenate(rot_parts[fighter.path], axis=0)
+        lpos = np.concatenate(pos_parts[fighter.path], axis=0)
+        if lrot.shape[0] != settings.frame_count:
+            raise BadInput(f"crowd windows of {fighter.path} cover {lrot.shape[0]} frames, not "
+                           f"{settings.frame_count}: delete the work folder and solve again")
+        motions.append(records.FighterMotion(
+            fighter=fighter.path, skeleton=library.skeleton, joints=library.joints,
+            lrot=lrot, lpos=lpos, team=fighter.team,
+            launches=sorted(launches[fighter.path], key=lambda l: (l.frame, l.action)),
+            summary=summaries[fighter.path]))
+    events.sort(key=lambda e: (e.time, e.actor, e.kind, e.target, e.action))
+    stats["crowd"] = crowd_figures(window_pieces, fighters, motions, settings, windows)
+    return records.BoutResult(motions=motions, events=events, fps=settings.fps, stats=stats)
