@@ -1,0 +1,368 @@
+"""Reading a fight shot stage into a :class:`ShotSetup`: fighters, libraries, styles, range.
+
+A shot is a composed stage holding fighters (SkelRoots with ``FightAvatarAPI``), the motion
+libraries and styles they point at (usually brought in by sublayers or references), stage
+metadata and optionally a ``FightShot`` prim with the solve settings. Everything is turned
+into plain records in metres, Y up, and seconds, so the solver never sees ``pxr``:
+
+- fighters come in the order of their prim paths (sorted, so reordering prims in a file does
+  not change the solve), or in the order of the FightShot's ``fight:fighters`` when authored;
+- each fighter's floor position (x, z) and heading come from its SkelRoot's world transform
+  at the first frame: the heading is where the SkelRoot's local forward (+Z in the core's Y-up
+  space, -Y for a Z-up stage) points, 0 along +Z, positive toward +X;
+- the solve runs one frame per time code at the stage's ``timeCodesPerSecond``.
+
+Bad input stops here with one line naming the prim (exit 2, nothing written): a missing or
+mistyped library or style, a library without attacks, reactions found nowhere, a depth of 0
+or beyond :data:`MAX_SEARCH_DEPTH`, an empty or reversed frame range, fighters overlapping at
+the start (closer than :data:`MIN_START_SEPARATION_M`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdSkel
+
+from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
+from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
+from usdfight.records import Fighter, MotionLibrary, Style
+from usdfight.usd.skel import up_axis_rotation
+from usdfight.usd.stage import missing_unit_metadata, open_stage, stage_units
+
+log = logging.getLogger(__name__)
+
+MAX_SEARCH_DEPTH = 8
+"""Deepest search a style may ask for, plies; the benchmarks stop at 5."""
+MIN_START_SEPARATION_M = 0.4
+"""Closest two fighters may start on the floor (about two torso radii), metres."""
+
+
+@dataclass(frozen=True)
+class FighterRig:
+    """Where a fighter's animation goes in the shot's prim hierarchy."""
+
+    skel_root: str
+    """Prim path of the fighter's SkelRoot."""
+    skeleton: str
+    """Prim path of the first Skeleton under it, ``""`` when it has none."""
+    joints: tuple[str, ...]
+    """That Skeleton's joint tokens (empty when none)."""
+    skel_root_to_world: np.ndarray
+    """``(4, 4)`` row-vector local-to-world matrix of the SkelRoot at the first frame, stage
+    units."""
+    skeleton_to_world: np.ndarray
+    """``(4, 4)`` the same for the Skeleton (equal to the SkelRoot's when none)."""
+
+
+@dataclass
+class ShotSetup:
+    """Everything a solve needs from a shot stage, as plain records."""
+
+    path: str
+    """The shot file."""
+    fighters: list[Fighter]
+    """The fighters in a stable order (see the module docstring)."""
+    libraries: dict[str, MotionLibrary]
+    """Motion libraries by library prim path (including reaction libraries)."""
+    styles: dict[str, Style]
+    """The fighters' styles by style prim path."""
+    start: float
+    """First time code to solve."""
+    end: float
+    """Last time code to solve, inclusive."""
+    time_codes_per_second: float
+    """The stage's timeCodesPerSecond, which is also the solve's frame rate."""
+    frames_per_second: float
+    """The stage's framesPerSecond (playback rate authored on the output)."""
+    up_axis: str
+    """The stage's upAxis, ``"Y"`` or ``"Z"``."""
+    metres_per_unit: float
+    """The stage's metersPerUnit."""
+    seed: int
+    """Seed of every random choice."""
+    default_prim: str = ""
+    """Name of the stage's default prim, ``""`` when none."""
+    shot_prim: str = ""
+    """Path of the FightShot prim, ``""`` when the shot has none."""
+    settings: dict = field(default_factory=dict)
+    """The FightShot's other settings (``grouping_radius`` metres, ``regroup_interval``
+    seconds, ``workers``)."""
+    rigs: dict[str, FighterRig] = field(default_factory=dict)
+    """Per fighter prim path, where its animation is written."""
+
+    @property
+    def frame_count(self) -> int:
+        """Frames in the solved range, one per time code."""
+        return round(self.end - self.start) + 1
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of the solve (the stage's timeCodesPerSecond)."""
+        return self.time_codes_per_second
+
+    def time_codes(self) -> np.ndarray:
+        """``(F,)`` time codes of the solved frames."""
+        return self.start + np.arange(self.frame_count, dtype=float)
+
+
+def parse_frames(text: str) -> tuple[float, float]:
+    """``"1001:1240"`` as ``(1001.0, 1240.0)``; raises :class:`BadInput` otherwise."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError(text)
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise BadInput(f"--frames {text!r}: give START:END time codes such as 1001:1240") from None
+
+
+def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None,
+              seed: int | None = None) -> ShotSetup:
+    """Read the shot stage at ``path`` (``frames`` and ``seed`` override the FightShot's).
+
+    Raises :class:`BadInput` subclasses with one line naming the prim for every bad input
+    listed in the module docstring.
+    """
+    from usdfight.usd.library_io import read_library
+    from usdfight.usd.styles import read_style
+
+    path = Path(path)
+    stage = open_stage(path)
+    missing = missing_unit_metadata(stage)
+    if missing:
+        log.warning("%s does not author %s; USD's fallbacks are used", path, ", ".join(missing))
+    up_axis, metres_per_unit, time_codes_per_second = stage_units(stage)
+    shot_prim = _shot_prim(stage)
+    start, end = _frame_range(stage, shot_prim, frames, path)
+    first = Usd.TimeCode(start)
+    settings = _settings(shot_prim)
+    shot_seed = int(seed) if seed is not None else settings["seed"]
+    del settings["seed"]
+
+    fighter_prims = _fighter_prims(stage, shot_prim, path)
+    xform_cache = UsdGeom.XformCache(first)
+    styles: dict[str, Style] = {}
+    library_paths: list[str] = []
+    fighters: list[Fighter] = []
+    rigs: dict[str, FighterRig] = {}
+    for prim in fighter_prims:
+        where = prim.GetPath()
+        library = _single_target(prim, "fight:library", "FightMotionLibrary", where, True)
+        reaction = _single_target(prim, "fight:reactionLibrary", "FightMotionLibrary", where,
+                                  False)
+        style_path = _single_target(prim, "fight:style", "FightStyle", where, True)
+        if style_path not in styles:
+            styles[style_path] = _checked_style(read_style(stage.GetPrimAtPath(style_path)),
+                                                style_path)
+        for key in (library, reaction):
+            if key and key not in library_paths:
+                library_paths.append(key)
+        root_to_world = np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=float)
+        position, heading = _floor_placement(root_to_world, up_axis, metres_per_unit)
+        team = str(prim.GetAttribute("fight:team").Get() or "")
+        opponents = tuple(str(p) for p in _targets(prim, "fight:opponents"))
+        fighters.append(Fighter(
+            path=str(where), library=library, style=styles[style_path],
+            team=team or str(where), position=position, heading=heading,
+            reaction_library=reaction, opponents=opponents,
+            path_points=_checkpoints(stage, prim, xform_cache, up_axis, metres_per_unit)))
+        rigs[str(where)] = _rig(prim, xform_cache, root_to_world)
+
+    _check_separation(fighters)
+    libraries = {key: read_library(stage, key) for key in library_paths}
+    for fighter in fighters:
+        _check_library(fighter, libraries)
+    default_prim = stage.GetDefaultPrim()
+    return ShotSetup(
+        path=str(path), fighters=fighters, libraries=libraries, styles=styles,
+        start=start, end=end, time_codes_per_second=time_codes_per_second,
+        frames_per_second=float(stage.GetFramesPerSecond()), up_axis=up_axis,
+        metres_per_unit=metres_per_unit, seed=shot_seed,
+        default_prim=default_prim.GetName() if default_prim else "",
+        shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs)
+
+
+# --- helpers ---------------------------------------------------------------------------
+
+
+def _shot_prim(stage: Usd.Stage) -> Usd.Prim | None:
+    """The default prim when it is a FightShot, else the first FightShot, else ``None``."""
+    default = stage.GetDefaultPrim()
+    if default and default.IsA("FightShot"):
+        return default
+    for prim in stage.Traverse():
+        if prim.IsA("FightShot"):
+            return prim
+    return None
+
+
+def _settings(shot_prim: Usd.Prim | None) -> dict:
+    """Seed and crowd settings of the FightShot (schema fallbacks without one)."""
+    names = {"seed": ("fight:seed", 0), "grouping_radius": ("fight:groupingRadius", 4.0),
+             "regroup_interval": ("fight:regroupInterval", 2.0), "workers": ("fight:workers", 0)}
+    out = {}
+    for key, (attribute, fallback) in names.items():
+        value = shot_prim.GetAttribute(attribute).Get() if shot_prim else None
+        out[key] = type(fallback)(value if value is not None else fallback)
+    return out
+
+
+def _frame_range(stage: Usd.Stage, shot_prim: Usd.Prim | None,
+                 frames: tuple[float, float] | None, path: Path) -> tuple[float, float]:
+    """Solved time code range from ``frames``, the FightShot, or the stage's start and end."""
+    if frames is not None:
+        start, end = float(frames[0]), float(frames[1])
+        where = "--frames"
+    elif shot_prim is not None:
+        start = float(shot_prim.GetAttribute("fight:startFrame").Get())
+        end = float(shot_prim.GetAttribute("fight:endFrame").Get())
+        where = f"{shot_prim.GetPath()}: fight:startFrame/fight:endFrame"
+    elif stage.HasAuthoredTimeCodeRange():
+        start, end = float(stage.GetStartTimeCode()), float(stage.GetEndTimeCode())
+        where = f"{path}: startTimeCode/endTimeCode"
+    else:
+        raise BadInput(f"{path}: no frame range; author a FightShot with fight:startFrame and "
+                       "fight:endFrame, the stage's start/end time codes, or pass --frames")
+    if not end > start:
+        raise BadInput(f"{where} {start:g}:{end:g} is an empty or reversed frame range; the "
+                       "last frame must come after the first")
+    if start != round(start) or end != round(end):
+        raise BadInput(f"{where} {start:g}:{end:g}: frames must be whole time codes")
+    return start, end
+
+
+def _fighter_prims(stage: Usd.Stage, shot_prim: Usd.Prim | None, path: Path) -> list[Usd.Prim]:
+    """The fighters: the FightShot's fight:fighters in order, else every FightAvatarAPI prim
+    sorted by path."""
+    targets = _targets(shot_prim, "fight:fighters") if shot_prim is not None else []
+    if targets:
+        prims = []
+        for target in targets:
+            prim = stage.GetPrimAtPath(target)
+            if not prim or not prim.HasAPI("FightAvatarAPI"):
+                raise MalformedStage(f"{shot_prim.GetPath()}: fight:fighters targets {target}, "
+                                     "which is not a SkelRoot with FightAvatarAPI")
+            prims.append(prim)
+    else:
+        prims = sorted((p for p in stage.Traverse() if p.HasAPI("FightAvatarAPI")),
+                       key=lambda p: str(p.GetPath()))
+    if not prims:
+        raise BadInput(f"{path}: no fighters; apply FightAvatarAPI to the fighters' SkelRoots")
+    for prim in prims:
+        if not prim.IsA(UsdSkel.Root):
+            raise MalformedStage(f"{prim.GetPath()}: has FightAvatarAPI but is a "
+                                 f"{prim.GetTypeName() or 'typeless prim'}; make it a SkelRoot")
+    return prims
+
+
+def _targets(prim: Usd.Prim | None, name: str) -> list:
+    if prim is None:
+        return []
+    relationship = prim.GetRelationship(name)
+    return list(relationship.GetForwardedTargets()) if relationship else []
+
+
+def _single_target(prim: Usd.Prim, name: str, type_name: str, where, required: bool) -> str:
+    """The one target of relationship ``name``, checked to be a ``type_name`` prim."""
+    targets = _targets(prim, name)
+    if not targets:
+        if required:
+            raise MalformedStage(f"{where}: {name} is not set; point it at a {type_name} prim")
+        return ""
+    target = prim.GetStage().GetPrimAtPath(targets[0])
+    if not target:
+        raise MalformedStage(f"{where}: {name} targets {targets[0]}, which is not on the stage "
+                             "(check the sublayer or reference that should bring it in)")
+    if not target.IsA(type_name):
+        raise MalformedStage(f"{where}: {name} targets {targets[0]}, a "
+                             f"{target.GetTypeName() or 'typeless prim'}, not a {type_name}")
+    return str(targets[0])
+
+
+def _checked_style(style: Style, style_path: str) -> Style:
+    if style.depth < 1:
+        raise SearchTooLarge(f"{style_path}: fight:depth {style.depth} cannot plan; give a "
+                             f"depth from 1 to {MAX_SEARCH_DEPTH} plies")
+    if style.depth > MAX_SEARCH_DEPTH:
+        raise SearchTooLarge(f"{style_path}: fight:depth {style.depth} is beyond the "
+                             f"{MAX_SEARCH_DEPTH}-ply budget; give a depth from 1 to "
+                             f"{MAX_SEARCH_DEPTH}")
+    if style.temperature < 0.0:
+        raise BadInput(f"{style_path}: fight:temperature {style.temperature} is negative; use 0 "
+                       "for deterministic choices or a positive temperature")
+    return style
+
+
+def _to_core_points(points: np.ndarray, up_axis: str, metres_per_unit: float) -> np.ndarray:
+    """``(..., 3)`` stage-space points to metres, Y up."""
+    return quat_apply(quat_inv(up_axis_rotation(up_axis)), np.asarray(points) * metres_per_unit)
+
+
+def _floor_placement(root_to_world: np.ndarray, up_axis: str,
+                     metres_per_unit: float) -> tuple[tuple[float, float], float]:
+    """Floor position (x, z) in metres and heading in radians of a SkelRoot's transform."""
+    origin = _to_core_points(root_to_world[3, :3], up_axis, metres_per_unit)
+    forward_local = quat_apply(up_axis_rotation(up_axis), np.array([0.0, 0.0, 1.0]))
+    forward_world = _to_core_points(forward_local @ root_to_world[:3, :3], up_axis, 1.0)
+    heading = float(yaw_of(forward_world))
+    return (float(origin[0]), float(origin[2])), heading
+
+
+def _checkpoints(stage: Usd.Stage, prim: Usd.Prim, xform_cache: UsdGeom.XformCache,
+                 up_axis: str, metres_per_unit: float) -> np.ndarray | None:
+    """``(K, 2)`` floor checkpoints (x, z) in metres from the fighter's fight:path prim."""
+    targets = _targets(prim, "fight:path")
+    if not targets:
+        return None
+    target = stage.GetPrimAtPath(targets[0])
+    if not target or not target.IsA(UsdGeom.PointBased):
+        raise MalformedStage(f"{prim.GetPath()}: fight:path targets {targets[0]}, which is not a "
+                             "UsdGeom curve or points prim")
+    points = UsdGeom.PointBased(target).GetPointsAttr().Get(xform_cache.GetTime())
+    if points is None or len(points) == 0:
+        raise MalformedStage(f"{targets[0]}: the path prim has no points; author its checkpoints "
+                             "as points")
+    local = np.asarray(points, dtype=float)
+    matrix = np.array(xform_cache.GetLocalToWorldTransform(target), dtype=float)
+    world = local @ matrix[:3, :3] + matrix[3, :3]
+    core = _to_core_points(world, up_axis, metres_per_unit)
+    return core[:, [0, 2]].copy()
+
+
+def _rig(prim: Usd.Prim, xform_cache: UsdGeom.XformCache, root_to_world: np.ndarray) -> FighterRig:
+    """The SkelRoot's first Skeleton (if any) and both world matrices."""
+    for child in Usd.PrimRange(prim):
+        if child.IsA(UsdSkel.Skeleton):
+            joints = tuple(str(t) for t in UsdSkel.Skeleton(child).GetJointsAttr().Get() or [])
+            matrix = np.array(xform_cache.GetLocalToWorldTransform(child), dtype=float)
+            return FighterRig(str(prim.GetPath()), str(child.GetPath()), joints, root_to_world,
+                              matrix)
+    return FighterRig(str(prim.GetPath()), "", (), root_to_world, root_to_world.copy())
+
+
+def _check_separation(fighters: list[Fighter]) -> None:
+    for i, first in enumerate(fighters):
+        for second in fighters[i + 1:]:
+            gap = float(np.hypot(first.position[0] - second.position[0],
+                                 first.position[1] - second.position[1]))
+            if gap < MIN_START_SEPARATION_M:
+                raise BadInput(f"{first.path} and {second.path} start {gap:.2f} m apart and "
+                               f"overlap; place them at least {MIN_START_SEPARATION_M} m apart")
+
+
+def _check_library(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> None:
+    """Attacks in the fighter's library; reactions in it or in its reaction library."""
+    library = libraries[fighter.library]
+    if not any(action.kind == "attack" for action in library.actions):
+        raise EmptyLibrary(f"{fighter.library}: the motion library of {fighter.path} has no "
+                           "attacks; ingest takes with attacks or relabel some actions")
+    reactions = [libraries[key] for key in (fighter.library, fighter.reaction_library) if key]
+    if not any(action.kind == "reaction" for lib in reactions for action in lib.actions):
+        raise EmptyLibrary(f"{fighter.path}: neither its library {fighter.library} nor a "
+                           "fight:reactionLibrary has hit reactions; set fight:reactionLibrary "
+                           "to a library with reactions")
