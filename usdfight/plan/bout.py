@@ -1,0 +1,309 @@
+"""A whole bout: decisions in time order, hit resolution, events, synthesis and summaries.
+
+:func:`solve_bout` is the planner's entry point. At every instant some avatars' actions end,
+each of them searches the temporal-expansion tree from the same state with itself at the
+root (its own style depth), picks a choice (deterministically, or with its style's
+temperature, see :func:`select`), and the choices are applied together (see
+:mod:`usdfight.plan.search` for why that order-free application is symmetric). Forced hit
+reactions are launched without a search. The chosen timelines are then played from the
+library clips (:mod:`usdfight.plan.synthesis`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import zlib
+from collections import Counter as Tally
+
+import numpy as np
+
+from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
+from usdfight.motion.skeleton import fk
+from usdfight.plan.features import ActionTable, build_action_table, counter_matrix
+from usdfight.plan.search import (REPETITION_WINDOW, TIME_EPS, Avatar, Context, Searcher, State,
+                                  Stats, best_index, child, expand, is_terminal)
+from usdfight.plan.synthesis import Segment, synthesize
+from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
+
+log = logging.getLogger(__name__)
+
+MAX_DEPTH = 8
+"""Deepest search a style may ask for, plies."""
+MIN_START_DISTANCE = 0.3
+"""Fighters starting closer than this overlap, metres."""
+
+_TABLE_CACHE: dict = {}
+
+
+def _table(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> ActionTable:
+    """The fighter's action table, measured once per (library, reaction library) objects."""
+    own = libraries[fighter.library]
+    borrowed = libraries.get(fighter.reaction_library)
+    key = (id(own), len(own.actions), id(borrowed), fighter.path)
+    entry = _TABLE_CACHE.get(key)
+    if entry is not None and entry[0] is own and entry[1] is borrowed:
+        return entry[2]
+    table = build_action_table(fighter, libraries)
+    if len(_TABLE_CACHE) > 64:
+        _TABLE_CACHE.clear()
+    _TABLE_CACHE[key] = (own, borrowed, table)
+    return table
+
+
+def _validate(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
+              fps: float) -> None:
+    """Raise a one-line error for input the planner cannot use."""
+    if frame_count <= 0:
+        raise BadInput(f"frame range is empty ({frame_count} frames); give a range with the "
+                       "last frame after the first")
+    if not fps > 0:
+        raise BadInput(f"frame rate {fps} is not positive; set timeCodesPerSecond on the shot")
+    if len(fighters) < 2:
+        raise BadInput("a bout needs at least two fighters; add a FightAvatarAPI prim")
+    teams = {f.team for f in fighters}
+    if len(teams) > 2:
+        raise BadInput(f"{fighters[0].path}: at most two teams fight in one bout, found "
+                       f"{sorted(teams)}; regroup the fighters")
+    for fighter in fighters:
+        if fighter.library not in libraries:
+            raise BadInput(f"{fighter.path}: motion library {fighter.library!r} was not loaded; "
+                           "fix fight:library")
+        depth = fighter.style.depth
+        if depth < 1:
+            raise BadInput(f"{fighter.path}: style {fighter.style.name!r} has search depth "
+                           f"{depth}; use 1 to {MAX_DEPTH}")
+        if depth > MAX_DEPTH:
+            raise SearchTooLarge(f"{fighter.path}: style {fighter.style.name!r} asks for depth "
+                                 f"{depth}; the planner searches at most {MAX_DEPTH} plies")
+    for i, a in enumerate(fighters):
+        for b in fighters[i + 1:]:
+            if math.dist(a.position, b.position) < MIN_START_DISTANCE:
+                raise BadInput(f"{a.path} and {b.path} start {math.dist(a.position, b.position):.2f}"
+                               f" m apart (overlapping); move them at least "
+                               f"{MIN_START_DISTANCE} m apart")
+
+
+def _start_avatar(table: ActionTable, fighter: Fighter) -> Avatar:
+    """A virtual action ending at time 0 exactly at the fighter's start position and heading.
+
+    It is the choosable action with the most successors (a guard, in a boxing graph), so the
+    first choice is as free as the graph allows.
+    """
+    choosable = [i for i in range(table.size) if table.kind[i] != 3]
+    action = max(choosable, key=lambda i: (len(table.successors[i]), -i))
+    end_x, end_z = table.hips_path[action, -1]
+    heading = fighter.heading - table.turn[action]
+    cos, sin = math.cos(heading), math.sin(heading)
+    x = fighter.position[0] - (end_x * cos + end_z * sin)
+    z = fighter.position[1] - (-end_x * sin + end_z * cos)
+    duration = float(table.duration[action])
+    return Avatar(x, z, heading, action, -duration, 0.0)
+
+
+def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
+           rng: np.random.Generator) -> int:
+    """Index of the root choice: the best (ties to the lowest action), or sampled by temperature.
+
+    With ``temperature > 0`` the probabilities are ``exp((v - v_max) / (T * s))`` where ``s``
+    is the standard deviation of the root values (so T is in units of their spread), and the
+    draw is a Russian roulette on ``rng`` (paper section 8).
+    """
+    top = values.max()
+    if temperature <= 0 or len(values) == 1:
+        tied = np.flatnonzero(values >= top)
+        return int(tied[np.argmin(candidates[tied])])
+    spread = float(np.std(values))
+    if not spread > 0:
+        tied = np.flatnonzero(values >= top)
+        return int(tied[np.argmin(candidates[tied])])
+    weights = np.exp((values - top) / (temperature * spread))
+    order = np.argsort(candidates, kind="stable")
+    cumulative = np.cumsum(weights[order])
+    pick = rng.random() * cumulative[-1]
+    return int(order[min(int(np.searchsorted(cumulative, pick, side="right")), len(order) - 1)])
+
+
+def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
+               fps: float, seed: int, budget_nodes: int | None = None) -> BoutResult:
+    """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
+
+    Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
+    the world position, metres, Y up), the events sorted by time then actor, and search
+    statistics (decisions, nodes, leaves per decision, share pruned). The same inputs and
+    seed give identical arrays. ``budget_nodes`` caps the expansions of one decision: a
+    decision that would exceed it raises :class:`SearchTooLarge` naming the fighter.
+    """
+    _validate(fighters, libraries, frame_count, fps)
+    tables = [_table(f, libraries) for f in fighters]
+    chase = not any(t.has_attacks for t in tables)
+    if not chase:
+        for fighter, table in zip(fighters, tables):
+            if not table.has_attacks:
+                raise EmptyLibrary(f"{fighter.path}: library {fighter.library!r} has no attacks "
+                                   "while its opponents can attack; bind a fighting library")
+    paths = [f.path for f in fighters]
+    index = {p: i for i, p in enumerate(paths)}
+    opponents = []
+    for i, f in enumerate(fighters):
+        if f.opponents:
+            mine = [index[p] for p in f.opponents if p in index and fighters[index[p]].team != f.team]
+        else:
+            mine = [j for j, g in enumerate(fighters) if g.team != f.team]
+        if not mine:
+            raise BadInput(f"{f.path}: no opponent on another team; set fight:team or "
+                           "fight:opponents")
+        opponents.append(mine)
+    counters = {}
+    for i in range(len(fighters)):
+        for j in opponents[i]:
+            counters[(i, j)] = counter_matrix(tables[i], tables[j], libraries)
+            counters[(j, i)] = counter_matrix(tables[j], tables[i], libraries)
+    horizon = (frame_count - 1) / fps if frame_count > 1 else 1.0 / fps
+    ctx = Context(paths=paths, tables=tables, styles=[f.style for f in fighters],
+                  teams=[f.team for f in fighters], counters=counters, horizon=horizon,
+                  opponents=opponents,
+                  checkpoints=[None if f.path_points is None else np.asarray(f.path_points, float)
+                               for f in fighters],
+                  chase=chase,
+                  chasers=tuple(chase and (f.style.wd_plus_short > 0 or f.style.wd_plus_long > 0)
+                                for f in fighters),
+                  root_uses=[np.zeros(t.size, dtype=int) for t in tables])
+    rngs = [np.random.default_rng([seed & 0xFFFFFFFF, zlib.crc32(p.encode())]) for p in paths]
+    avatars = tuple(_start_avatar(t, f) for t, f in zip(tables, fighters))
+    state = State(avatars, tuple(() for _ in fighters))
+    history: list[list[tuple[float, int]]] = [[] for _ in fighters]
+    segments: list[list[list]] = [[] for _ in fighters]
+    raw_events: list[tuple] = []
+    launches: list[list[Launch]] = [[] for _ in fighters]
+    totals = Stats()
+    decisions = 0
+    order = sorted(range(len(fighters)), key=lambda i: paths[i])
+    while not state.caught:
+        now = min(a.end for a in state.avatars)
+        if now >= horizon - TIME_EPS:
+            break
+        choosers = [i for i in order if state.avatars[i].end <= now + TIME_EPS]
+        choices = {}
+        for c in choosers:
+            me = state.avatars[c]
+            if me.forced >= 0:
+                choices[c] = me.forced
+                continue
+            for i in range(len(fighters)):
+                counts = np.zeros(tables[i].size, dtype=int)
+                for launched_at, action in history[i]:
+                    if launched_at > now - REPETITION_WINDOW:
+                        counts[action] += 1
+                ctx.root_uses[i] = counts
+            searcher = Searcher(ctx, root=c)
+            style = fighters[c].style
+            root_state = State(state.avatars, tuple(() for _ in fighters), state.caught)
+            exp, values = searcher.root_values(root_state, style.depth,
+                                               exact=style.temperature > 0)
+            if budget_nodes is not None and searcher.stats.nodes > budget_nodes:
+                raise SearchTooLarge(f"{paths[c]}: one decision expanded {searcher.stats.nodes} "
+                                     f"nodes, over the budget of {budget_nodes}; lower the "
+                                     "style depth")
+            k = select(values, exp.candidates, style.temperature, rngs[c])
+            choices[c] = int(exp.candidates[k])
+            decisions += 1
+            for name in ("nodes", "leaves", "candidates", "pruned"):
+                setattr(totals, name, getattr(totals, name) + getattr(searcher.stats, name))
+        for c in choosers:
+            exp = expand(ctx, state, c, root=c, candidates=np.array([choices[c]]), prune=False)
+            forced = state.avatars[c].forced >= 0
+            state = child(ctx, state, exp, 0, raw_events)
+            me = state.avatars[c]
+            history[c].append((now, me.action))
+            library, source_index = tables[c].sources[me.action]
+            segments[c].append([Segment(now, library, source_index, me.x, me.z, me.heading),
+                                me.end])
+            launches[c].append(Launch(frame=int(round(now * fps)),
+                                      action=tables[c].actions[me.action].name,
+                                      library=library, forced=forced))
+        state = State(state.avatars, tuple(() for _ in fighters), state.caught)
+        for i, avatar in enumerate(state.avatars):
+            if segments[i]:
+                segments[i][-1][1] = avatar.end
+    events = _events(raw_events, ctx, horizon)
+    motions = []
+    for i, fighter in enumerate(fighters):
+        library = libraries[fighter.library]
+        lrot, lpos = synthesize([s for s, _ in segments[i]], libraries, fighter.library,
+                                frame_count, fps)
+        motions.append(FighterMotion(fighter=fighter.path, skeleton=library.takes[0].skeleton,
+                                     joints=library.joints, lrot=lrot, lpos=lpos,
+                                     team=fighter.team, launches=launches[i]))
+    _summaries(motions, events, tables, fighters, ctx, state, fps)
+    stats = {
+        "decisions": decisions,
+        "nodes": totals.nodes,
+        "leaves": totals.leaves,
+        "nodes_per_decision": totals.nodes / max(decisions, 1),
+        "leaves_per_decision": totals.leaves / max(decisions, 1),
+        "choices": totals.candidates,
+        "pruned": totals.pruned,
+        "share_pruned": totals.pruned / max(totals.candidates, 1),
+    }
+    log.debug("bout solved: %s", stats)
+    return BoutResult(motions=motions, events=events, fps=fps, stats=stats)
+
+
+def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:
+    """Event records from the search's tuples, inside the bout, sorted by time then actor."""
+    out = []
+    for time, kind, actor, target, action, damage, point, velocity in raw:
+        if time > horizon + TIME_EPS:
+            continue
+        table = ctx.tables[actor] if kind in ("launch", "hit", "block", "dodge", "knockdown") \
+            else None
+        name = table.actions[action].name if (table is not None and action >= 0) else ""
+        out.append(Event(time=round(float(time), 9), kind=kind, actor=ctx.paths[actor],
+                         target=ctx.paths[target] if target >= 0 else "", action=name,
+                         damage=float(damage), point=tuple(float(v) for v in point),
+                         velocity=tuple(float(v) for v in velocity)))
+    out.sort(key=lambda e: (e.time, e.actor, e.kind))
+    return out
+
+
+def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[ActionTable],
+               fighters: list[Fighter], ctx: Context, state: State, fps: float) -> None:
+    """Fill each motion's summary: launches by kind, hits, damage, distance kept."""
+    hips = []
+    for motion in motions:
+        _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
+        hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
+    for i, motion in enumerate(motions):
+        path = motion.fighter
+        by_kind = Tally()
+        short_range = long_range = 0
+        names = {a.name: a for a in tables[i].actions}
+        for launch in motion.launches:
+            action = names[launch.action]
+            by_kind[action.kind] += 1
+            if action.kind == "attack":
+                short_range += action.range == "short"
+                long_range += action.range == "long"
+        distances = np.min([np.linalg.norm(hips[i] - hips[j], axis=-1) for j in ctx.opponents[i]],
+                           axis=0)
+        mine = [e for e in events if e.actor == path]
+        against = [e for e in events if e.target == path]
+        caught = [e for e in events if e.kind == "caught"]
+        motion.summary = {
+            "actions_by_kind": dict(sorted(by_kind.items())),
+            "short_range_attacks": int(short_range),
+            "long_range_attacks": int(long_range),
+            "attacks_landed": sum(e.kind == "hit" for e in mine),
+            "attacks_blocked": sum(e.kind == "block" for e in against),
+            "attacks_dodged": sum(e.kind == "dodge" for e in against),
+            "blocks_made": sum(e.kind == "block" for e in mine),
+            "dodges_made": sum(e.kind == "dodge" for e in mine),
+            "knockdowns": sum(e.kind == "knockdown" for e in mine),
+            "damage_given": float(sum(e.damage for e in mine if e.kind == "hit")),
+            "damage_taken": float(sum(e.damage for e in against if e.kind == "hit")),
+            "median_distance_m": float(np.median(distances)),
+            "checkpoints_passed": int(state.avatars[i].checkpoint),
+            "caught_at": float(caught[0].time) if caught and (
+                caught[0].actor == path or caught[0].target == path) else None,
+        }

@@ -1,0 +1,298 @@
+"""Per-action features precomputed once per fighter, as arrays the search reads in bulk.
+
+An :class:`ActionTable` holds, for every action a fighter may launch (its own library's
+actions, plus the hit reactions of its reaction library when its own has none), the figures
+the objective and the hit test need: duration, root displacement and turn in the start body
+frame, head facing at the last frame, effector position and velocity at the hit frame, the
+torso (hips to head) and hands at a few sampled instants, and the action-graph successors.
+Everything is measured from the library's clips with one definition of the body frame
+(:mod:`usdfight.analysis.bodyframe`), so the search and the motion synthesis agree.
+
+Body frame: x to the performer's left, y up, z forward; a world heading ``h`` (0 faces +Z,
+positive toward +X) maps body ``(x, y, z)`` to world ``(x cos h + z sin h, y, -x sin h + z cos h)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usdfight.analysis.bodyframe import headings, to_body_frame
+from usdfight.errors import EmptyLibrary
+from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, wrap_angle, yaw_of
+from usdfight.motion.skeleton import fk
+from usdfight.records import Action, Counter, Fighter, MotionLibrary
+
+TRAJECTORY_SAMPLES = 9
+"""Instants sampled over each action (evenly in time, first and last frame included)."""
+KIND_CODES = {"attack": 0, "defense": 1, "transition": 2, "reaction": 3, "idle": 4, "unknown": 5}
+RANGE_CODES = {"short": 0, "long": 1, "none": 2}
+DODGE_LABELS = ("duck", "swayBack", "slipLeft", "slipRight")
+"""Defenses that move the body out of the way (a countered attack is a dodge, else a block)."""
+
+
+@dataclass(eq=False)
+class ActionTable:
+    """Arrays over the ``n`` actions one fighter may launch (see module docstring for frames)."""
+
+    fighter: str
+    """Prim path of the fighter the table is for (for messages)."""
+    sources: list[tuple[str, int]]
+    """``n`` (library key, action index in that library)."""
+    actions: list[Action]
+    """``n`` the action records."""
+    kind: np.ndarray
+    """``(n,)`` int kind code (:data:`KIND_CODES`)."""
+    range_code: np.ndarray
+    """``(n,)`` int range code (:data:`RANGE_CODES`)."""
+    duration: np.ndarray
+    """``(n,)`` seconds from the first to the last frame."""
+    delta: np.ndarray
+    """``(n, 2)`` hips floor displacement (x left, z forward) in the start body frame, metres."""
+    turn: np.ndarray
+    """``(n,)`` heading change, radians, positive toward the left."""
+    head_end: np.ndarray
+    """``(n,)`` head facing at the last frame relative to the start heading, radians."""
+    hit_time: np.ndarray
+    """``(n,)`` seconds from launch to impact (attacks), ``inf`` otherwise."""
+    effector_at_hit: np.ndarray
+    """``(n, 3)`` effector position at impact in the start body frame, metres."""
+    velocity_at_hit: np.ndarray
+    """``(n, 3)`` effector velocity at impact in the start body frame, metres per second."""
+    impact_speed: np.ndarray
+    """``(n,)`` effector speed at impact, metres per second (0 for non-attacks)."""
+    reach: np.ndarray
+    """``(n,)`` horizontal distance of the effector at impact from the start hips, metres."""
+    torso: np.ndarray
+    """``(n, K, 2, 3)`` hips and head positions at :data:`TRAJECTORY_SAMPLES` instants, body frame."""
+    hands: np.ndarray
+    """``(n, K, 2, 3)`` left and right hand positions at the sampled instants, body frame."""
+    hips_path: np.ndarray
+    """``(n, K, 2)`` hips floor position (x, z) at the sampled instants, body frame."""
+    protect: np.ndarray
+    """``(n, 2)`` defenses: seconds from launch during which they protect."""
+    successors: list[np.ndarray]
+    """Per action, indices of the non-reaction actions that may follow it (graph edges)."""
+    reactions: np.ndarray
+    """Indices of the hit reactions."""
+    reaction_height: np.ndarray
+    """``(len(reactions),)`` 0 head, 1 body: where each reaction is hit."""
+    reaction_strength: np.ndarray
+    """``(len(reactions),)`` 0 light (snap, body hit), 1 heavy (stagger), 2 knockdown."""
+    get_up: int
+    """Index of a ``getUp`` action forced after a knockdown, ``-1`` when none."""
+    has_attacks: bool
+    """Whether any action is an attack."""
+
+    @property
+    def size(self) -> int:
+        """Number of actions n."""
+        return len(self.actions)
+
+
+def _action_features(library: MotionLibrary, action: Action, cache: dict) -> dict:
+    """Measured features of one action from its take (see :class:`ActionTable`)."""
+    take = library.takes[action.take]
+    key = id(take)
+    if key not in cache:
+        grot, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
+        cache[key] = (grot, gpos, headings(gpos, library.joints))
+    grot, gpos, heading = cache[key]
+    joints = library.joints
+    first, last = action.start, min(action.end, take.frame_count - 1)
+    fps = take.fps
+    origin = gpos[first, joints.hips]
+    h0 = float(heading[first])
+    floor = 0.0
+
+    def body(points: np.ndarray) -> np.ndarray:
+        shifted = np.array(points, dtype=float)
+        shifted[..., 1] -= floor
+        return to_body_frame(shifted, origin, h0)
+
+    end_hips = body(gpos[last, joints.hips])
+    turn = float(wrap_angle(heading[last] - h0))
+    # Head facing: the body forward at the start, turned by the head's own rotation since.
+    head_change = quat_mul(grot[last, joints.head], quat_inv(grot[first, joints.head]))
+    forward = np.array([np.sin(h0), 0.0, np.cos(h0)])
+    head_forward = quat_apply(head_change, forward)
+    head_end = float(wrap_angle(yaw_of(head_forward) - h0)) if np.hypot(
+        head_forward[0], head_forward[2]) > 1e-6 else turn
+    samples = np.rint(np.linspace(first, last, TRAJECTORY_SAMPLES)).astype(int)
+    torso = body(gpos[samples][:, [joints.hips, joints.head]])
+    hands = body(gpos[samples][:, [joints.left_hand, joints.right_hand]])
+    features = dict(duration=(last - first) / fps, delta=(end_hips[0], end_hips[2]), turn=turn,
+                    head_end=head_end, torso=torso, hands=hands,
+                    hips_path=torso[:, 0, [0, 2]], hit_time=np.inf,
+                    effector=np.zeros(3), velocity=np.zeros(3), speed=0.0, reach=0.0)
+    if action.kind == "attack":
+        names = take.skeleton.names
+        if action.effector in names:
+            effectors = [names.index(action.effector)]
+        else:
+            effectors = [joints.left_hand, joints.right_hand, joints.left_foot, joints.right_foot]
+        velocity = np.gradient(gpos[first:last + 1][:, effectors], axis=0) * fps
+        if 0 <= action.hit_frame <= last - first:
+            frame = action.hit_frame
+            which = int(np.argmax(np.linalg.norm(velocity[frame], axis=-1)))
+        else:
+            speed = np.linalg.norm(velocity, axis=-1)
+            frame, which = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        effector = body(gpos[first + frame, effectors[which]])
+        world_velocity = velocity[frame, which]
+        cos, sin = np.cos(h0), np.sin(h0)
+        body_velocity = np.array([world_velocity[0] * cos - world_velocity[2] * sin,
+                                  world_velocity[1],
+                                  world_velocity[0] * sin + world_velocity[2] * cos])
+        features.update(hit_time=frame / fps, effector=effector, velocity=body_velocity,
+                        speed=float(np.linalg.norm(body_velocity)),
+                        reach=float(np.hypot(effector[0], effector[2])))
+    return features
+
+
+def _graph_successors(actions: list[Action], own_count: int) -> list[np.ndarray]:
+    """Per action, the own non-reaction actions whose start node is its end node.
+
+    Actions without graph nodes (``-1``), and reactions borrowed from another library, may be
+    followed by any non-reaction action; so may an action whose end node starts nothing.
+    """
+    choosable = np.array([i for i in range(own_count) if actions[i].kind != "reaction"], dtype=int)
+    by_node: dict[int, list[int]] = {}
+    for i in choosable:
+        by_node.setdefault(actions[i].start_node, []).append(int(i))
+    successors = []
+    for i, action in enumerate(actions):
+        following = by_node.get(action.end_node) if (i < own_count and action.end_node >= 0) else None
+        successors.append(np.array(following, dtype=int) if following else choosable)
+    return successors
+
+
+def _reaction_classes(actions: list[Action], reactions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hit height (0 head, 1 body) and strength (0 light, 1 heavy, 2 knockdown) of each reaction."""
+    height = np.array([0 if (actions[i].label == "headSnap" or actions[i].height == "high") else 1
+                       for i in reactions], dtype=int)
+    strength = np.array([2 if actions[i].label == "knockdown" else 1 if actions[i].label == "stagger"
+                         else 0 for i in reactions], dtype=int)
+    return height, strength
+
+
+def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> ActionTable:
+    """Measure every action ``fighter`` may launch into an :class:`ActionTable`.
+
+    Reactions come from the fighter's own library, or from its reaction library when its own
+    has none; with neither, :class:`EmptyLibrary` names the fighter.
+    """
+    own = libraries[fighter.library]
+    sources = [(fighter.library, i) for i in range(len(own.actions))]
+    actions = list(own.actions)
+    own_count = len(actions)
+    if not any(a.kind == "reaction" and a.label != "getUp" for a in own.actions):
+        borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
+        if borrowed is None or not any(a.kind == "reaction" for a in borrowed.actions):
+            raise EmptyLibrary(
+                f"{fighter.path}: library {fighter.library!r} has no hit reactions and no "
+                "reaction library with reactions is bound; bind one with "
+                "fight:reactionLibrary on its FightAvatarAPI")
+        for i, action in enumerate(borrowed.actions):
+            if action.kind == "reaction":
+                sources.append((fighter.reaction_library, i))
+                actions.append(action)
+    if not any(a.kind != "reaction" for a in actions[:own_count]):
+        raise EmptyLibrary(f"{fighter.path}: library {fighter.library!r} has no action to "
+                           "choose (only reactions); ingest a take with fighting moves")
+    cache: dict = {}
+    feats = [_action_features(libraries[key], libraries[key].actions[i], cache)
+             for key, i in sources]
+    reactions = np.array([i for i, a in enumerate(actions) if a.kind == "reaction"
+                          and a.label != "getUp"], dtype=int)
+    reaction_height, reaction_strength = _reaction_classes(actions, reactions)
+    get_up = next((i for i, a in enumerate(actions) if a.label == "getUp"), -1)
+    return ActionTable(
+        fighter=fighter.path, sources=sources, actions=actions,
+        kind=np.array([KIND_CODES.get(a.kind, 5) for a in actions], dtype=int),
+        range_code=np.array([RANGE_CODES.get(a.range, 2) for a in actions], dtype=int),
+        duration=np.array([max(f["duration"], 1e-3) for f in feats]),
+        delta=np.array([f["delta"] for f in feats], dtype=float).reshape(-1, 2),
+        turn=np.array([f["turn"] for f in feats]),
+        head_end=np.array([f["head_end"] for f in feats]),
+        hit_time=np.array([f["hit_time"] for f in feats]),
+        effector_at_hit=np.array([f["effector"] for f in feats]),
+        velocity_at_hit=np.array([f["velocity"] for f in feats]),
+        impact_speed=np.array([f["speed"] for f in feats]),
+        reach=np.array([f["reach"] for f in feats]),
+        torso=np.array([f["torso"] for f in feats]),
+        hands=np.array([f["hands"] for f in feats]),
+        hips_path=np.array([f["hips_path"] for f in feats]),
+        protect=np.array([a.protect for a in actions], dtype=float).reshape(-1, 2),
+        successors=_graph_successors(actions, own_count),
+        reactions=reactions, reaction_height=reaction_height,
+        reaction_strength=reaction_strength, get_up=get_up,
+        has_attacks=bool(any(a.kind == "attack" for a in actions)))
+
+
+@dataclass(eq=False)
+class CounterMatrix:
+    """Composed offense/defense table between one attacker's and one defender's actions."""
+
+    effectiveness: np.ndarray
+    """``(n_attacker, n_defender)`` share of damage removed, 0 where no row applies."""
+    window: np.ndarray
+    """``(n_attacker, n_defender, 2)`` defense launch minus attack launch, seconds."""
+
+
+def _automatic_rows(table: ActionTable) -> list[Counter]:
+    """Counter rows matched by height and direction, for libraries shipped without a table."""
+    rows = []
+    for d, defense in enumerate(table.actions):
+        if defense.kind != "defense":
+            continue
+        for a, attack in enumerate(table.actions):
+            if attack.kind != "attack" or attack.height != defense.height:
+                continue
+            if defense.direction not in (attack.direction, "middle", "none") and \
+                    attack.direction not in ("middle", "none"):
+                continue
+            lo, hi = table.protect[d]
+            if hi <= lo:
+                continue
+            hit = table.hit_time[a]
+            rows.append(Counter(name=f"auto_{attack.name}_{defense.name}", attacks=(attack.name,),
+                                defenses=(defense.name,), window=(hit - hi, hit - lo),
+                                effectiveness=1.0 if defense.label in DODGE_LABELS else 0.8))
+    return rows
+
+
+def counter_matrix(attacker: ActionTable, defender: ActionTable,
+                   libraries: dict[str, MotionLibrary]) -> CounterMatrix:
+    """The defender library's composed counter rows as a matrix over the two fighters' actions.
+
+    A row names attacks of the defender's library; an attacker's action from another library
+    matches it when it has the same label, height and direction as one of the named attacks.
+    This is the one place to swap for ``usdfight.analysis.counters`` when it lands.
+    """
+    home = defender.sources[0][0]
+    rows = list(libraries[home].counters) or _automatic_rows(defender)
+    own_by_name = {a.name: a for a in libraries[home].actions}
+    defense_index = {a.name: i for i, a in enumerate(defender.actions) if a.kind == "defense"}
+    eff = np.zeros((attacker.size, defender.size))
+    window = np.zeros((attacker.size, defender.size, 2))
+    for row in rows:
+        names = set(row.attacks)
+        signatures = {(own_by_name[n].label, own_by_name[n].height, own_by_name[n].direction)
+                      for n in row.attacks if n in own_by_name}
+        defenses = [defense_index[n] for n in row.defenses if n in defense_index]
+        if not defenses:
+            continue
+        for a, (key, _), in zip(range(attacker.size), attacker.sources):
+            attack = attacker.actions[a]
+            if attack.kind != "attack":
+                continue
+            same_library = key == home
+            if (same_library and attack.name in names) or (
+                    not same_library and (attack.label, attack.height, attack.direction) in signatures):
+                for d in defenses:
+                    if row.effectiveness > eff[a, d]:
+                        eff[a, d] = row.effectiveness
+                        window[a, d] = row.window
+    return CounterMatrix(effectiveness=eff, window=window)

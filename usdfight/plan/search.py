@@ -1,0 +1,668 @@
+"""The temporal-expansion game tree (paper section 5): state, expansion, min-max and alpha-beta.
+
+A node is the moment an avatar's action ends: that avatar chooses its next action. Plies are
+therefore not alternate; whoever's action ends first chooses, possibly several times in a
+row. Every expansion evaluates all the chooser's candidate actions at once over numpy arrays
+(objective, hit tests, pruning); the recursion only walks the chosen children.
+
+Simultaneous ends (the rule, symmetric in the fighters): when several avatars' actions end at
+the same instant, the avatar whose decision is being searched (the root) chooses first and
+the others answer knowing its choice (a cautious assumption every fighter makes about the
+others alike); several non-root avatars tying are taken by prim path, which only matters in
+trees of three or more. In the bout, every avatar ending at that instant searches from the
+same state with itself as the root, and the choices are applied together; hits between
+actions launched at one instant are resolved in the second edge, with the same rule both
+ways (a hit lands unless the victim's own earlier hit has interrupted the attacker), so the
+order of application does not change the result.
+
+A hit interrupts the struck avatar's action at the hit time and forces a reaction: its next
+node has a single edge. Depth is counted in plies (edges, forced ones included).
+
+Edge value (paper Eq. 4): ``f_z = sum of J over the root's team - sum over the other team``
+where, for the edge's chooser, J is its full objective for the chosen action
+(:mod:`usdfight.plan.objective`) and damage terms are added for every avatar a hit resolved
+on this edge gives or receives. A leaf's value is the sum over its path (Eq. 5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdfight.plan.features import DODGE_LABELS, KIND_CODES, ActionTable, CounterMatrix
+from usdfight.plan.objective import damage_weights, location_cost
+from usdfight.records import Style
+
+BODY_RADIUS = 0.2
+"""Reach of a strike onto the torso-and-head capsule axis: body half-width plus fist, metres."""
+CATCH_DISTANCE = 0.15
+"""A chaser's hand within this distance of the runaway's torso axis catches it, metres."""
+CATCH_DAMAGE = 10.0
+"""Damage-equivalent of a catch (like a strong strike at 10 m/s)."""
+REACH_SLACK = 0.35
+"""An attack is out of reach when the opponent is farther than its reach plus this, metres."""
+PENETRATION = 0.3
+"""Hips closer than this at a sampled instant means the bodies penetrate, metres."""
+CHECKPOINT_RADIUS = 0.5
+"""A path checkpoint is passed when the hips end an action within this distance, metres."""
+HEAVY_HIT = 6.0
+"""Impact damage from which the reaction is heavy (stagger), metres per second."""
+KNOCKDOWN_HIT = 9.0
+"""Impact damage from which the reaction is a knockdown, metres per second."""
+REPETITION_WINDOW = 10.0
+"""Seconds over which repeated uses of an action count against it (control term)."""
+TIME_EPS = 1e-6
+"""Two instants closer than this are simultaneous, seconds."""
+K = 9
+
+ATTACK = KIND_CODES["attack"]
+DEFENSE = KIND_CODES["defense"]
+
+
+@dataclass(frozen=True)
+class Avatar:
+    """One avatar's state in the tree: its current action and where it was launched."""
+
+    x: float
+    z: float
+    heading: float
+    """Position (floor, metres) and heading (radians) at the current action's launch."""
+    action: int
+    start: float
+    end: float
+    """Launch and end time of the current action, seconds (end may be cut short by a hit)."""
+    hit: float = math.inf
+    """Pending impact time of the current attack, ``inf`` when none or resolved."""
+    target: int = -1
+    """Avatar index the pending attack aims at."""
+    forced: int = -1
+    """Action forced at ``end`` (a hit reaction or a get-up), ``-1`` when free to choose."""
+    checkpoint: int = 0
+    """Index of the next path checkpoint."""
+
+
+@dataclass(eq=False)
+class Context:
+    """What stays fixed during a bout: tables, styles, teams, counters, horizon."""
+
+    paths: list[str]
+    tables: list[ActionTable]
+    styles: list[Style]
+    teams: list[str]
+    counters: dict[tuple[int, int], CounterMatrix]
+    horizon: float
+    """Bout length, seconds: nodes at or after it are leaves."""
+    opponents: list[list[int]]
+    """Per avatar, the avatars it fights (explicit opponents, else every other team's)."""
+    checkpoints: list[np.ndarray | None]
+    chase: bool = False
+    """True when no avatar can attack: a chase, where catching replaces hitting."""
+    chasers: tuple[bool, ...] = ()
+    root_uses: list[np.ndarray] = field(default_factory=list)
+    """Per avatar, uses of each action in the last 10 s before the current decision."""
+
+
+@dataclass(frozen=True)
+class State:
+    """A node: every avatar's state, path uses and whether the chase is over."""
+
+    avatars: tuple[Avatar, ...]
+    uses: tuple[tuple[int, ...], ...]
+    """Per avatar, actions launched inside the tree (added to the root's repetition counts)."""
+    caught: bool = False
+
+
+@dataclass
+class Stats:
+    """Search counters (reset per decision by the caller when wanted)."""
+
+    nodes: int = 0
+    leaves: int = 0
+    candidates: int = 0
+    pruned: int = 0
+
+
+def _yaw_apply(heading, bx, bz):
+    """World floor offset of body-frame (bx, bz) under ``heading`` (radians)."""
+    cos, sin = np.cos(heading), np.sin(heading)
+    return bx * cos + bz * sin, -bx * sin + bz * cos
+
+
+def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
+    """World hips (x, z) and heading of ``avatar`` at ``time`` (scalar or array, seconds).
+
+    Past its (possibly cut) end the avatar stays where the end left it.
+    """
+    a = avatar.action
+    t = np.minimum(time, avatar.end)
+    frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
+    k = np.rint(frac * (K - 1)).astype(int)
+    bx, bz = table.hips_path[a, k, 0], table.hips_path[a, k, 1]
+    dx, dz = _yaw_apply(avatar.heading, bx, bz)
+    return avatar.x + dx, avatar.z + dz, avatar.heading + table.turn[a] * frac
+
+
+def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.ndarray]:
+    """World hips and head ``(..., 3)`` of ``avatar`` at ``time`` (seconds)."""
+    a = avatar.action
+    t = np.minimum(time, avatar.end)
+    frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
+    k = np.rint(frac * (K - 1)).astype(int)
+    seg = table.torso[a, k]
+    return _to_world(avatar, seg[..., 0, :]), _to_world(avatar, seg[..., 1, :])
+
+
+def _to_world(avatar: Avatar, body: np.ndarray, heading=None, x=None, z=None) -> np.ndarray:
+    """World points ``(..., 3)`` of body-frame points launched from ``avatar`` (or given pose)."""
+    h = avatar.heading if heading is None else heading
+    x0 = avatar.x if x is None else x
+    z0 = avatar.z if z is None else z
+    wx, wz = _yaw_apply(h, body[..., 0], body[..., 2])
+    return np.stack([x0 + wx, body[..., 1], z0 + wz], axis=-1)
+
+
+def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance ``(...)`` from points to segments a-b, all ``(..., 3)`` metres."""
+    ab = b - a
+    t = np.clip(np.sum((point - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12),
+                0.0, 1.0)
+    return np.linalg.norm(point - (a + t[..., None] * ab), axis=-1)
+
+
+@dataclass(eq=False)
+class Expansion:
+    """All candidate actions of one chooser at one node, evaluated together."""
+
+    chooser: int
+    time: float
+    candidates: np.ndarray
+    """``(m,)`` action indices."""
+    value: np.ndarray
+    """``(m,)`` edge value f_z from the root team's view."""
+    launch: tuple[float, float, float]
+    """Launch (x, z, heading) of the chooser."""
+    target: int
+    end: np.ndarray
+    """``(m,)`` end time of each candidate (cut short when hit)."""
+    own_hit: np.ndarray
+    """``(m,)`` impact time of the chooser's attack, inf if none."""
+    own_resolved: np.ndarray
+    """``(m,)`` whether that impact was resolved on this edge."""
+    own_lands: np.ndarray
+    own_damage: np.ndarray
+    own_effect: np.ndarray
+    """``(m,)`` counter effectiveness applied to the chooser's attack (0 when none)."""
+    incoming: list
+    """Per pending enemy attack: (attacker, hit time, resolved (m,), lands (m,), damage (m,),
+    effect (m,))."""
+    caught: np.ndarray
+    """``(m,)`` whether the chase ends on this edge."""
+    catch_time: np.ndarray
+
+
+def expand(ctx: Context, state: State, chooser: int, root: int,
+           candidates: np.ndarray | None = None, stats: Stats | None = None,
+           prune: bool = True) -> Expansion:
+    """Evaluate every candidate action of ``chooser`` at its node (see module docstring)."""
+    me = state.avatars[chooser]
+    table = ctx.tables[chooser]
+    style = ctx.styles[chooser]
+    t = me.end
+    x0, z0, h0 = position_at(table, me, t)
+    x0, z0, h0 = float(x0), float(z0), float(h0)
+    forced = me.forced >= 0 or candidates is not None
+    if candidates is None:
+        candidates = np.array([me.forced]) if me.forced >= 0 else table.successors[me.action]
+    cand = candidates
+    dur = table.duration[cand]
+    t_end = t + dur
+    # Opponent: nearest enemy now.
+    enemies = ctx.opponents[chooser]
+    target = enemies[0]
+    if len(enemies) > 1:
+        best = math.inf
+        for e in enemies:
+            ex, ez, _ = position_at(ctx.tables[e], state.avatars[e], t)
+            d = (ex - x0) ** 2 + (ez - z0) ** 2
+            if d < best:
+                best, target = d, e
+    opp = state.avatars[target]
+    opp_table = ctx.tables[target]
+    # Location at the action's end (costs), control.
+    dx, dz = _yaw_apply(h0, table.delta[cand, 0], table.delta[cand, 1])
+    ex, ez = x0 + dx, z0 + dz
+    ox, oz, _ = position_at(opp_table, opp, t_end)
+    facing = h0 + table.head_end[cand]
+    heading_end = h0 + table.turn[cand]
+    checkpoint = None
+    points = ctx.checkpoints[chooser]
+    if points is not None and me.checkpoint < len(points):
+        checkpoint = points[me.checkpoint]
+    cost = location_cost(style, ex - ox, ez - oz, facing, heading_end, ex, ez, checkpoint)
+    uses = ctx.root_uses[chooser][cand].astype(float)
+    if state.uses[chooser]:
+        extra = np.array(state.uses[chooser])
+        uses = uses + (cand[:, None] == extra[None, :]).sum(axis=1)
+    j_me = -cost - style.w_dur * dur - style.w_rep * uses
+    sign = 1.0 if ctx.teams[chooser] == ctx.teams[root] else -1.0
+    value = sign * j_me
+    m = len(cand)
+    end = t_end.copy()
+    # (i) the chooser's attacks against the target's known action.
+    kind = table.kind[cand]
+    own_hit = np.where(kind == ATTACK, t + table.hit_time[cand], math.inf)
+    own_resolved = own_hit < opp.end - TIME_EPS
+    own_lands = np.zeros(m, dtype=bool)
+    own_damage = np.zeros(m)
+    own_effect = np.zeros(m)
+    counters = ctx.counters.get((chooser, target))
+    if own_resolved.any() and not state.caught:
+        idx = np.flatnonzero(own_resolved)
+        fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, h0)
+        hips, head = torso_at(opp_table, opp, own_hit[idx])
+        touches = segment_distance(fist, hips, head) <= BODY_RADIUS
+        effect = np.zeros(len(idx))
+        if opp_table.kind[opp.action] == DEFENSE and counters is not None:
+            offset = opp.start - t
+            eff = counters.effectiveness[cand[idx], opp.action]
+            lo = counters.window[cand[idx], opp.action, 0]
+            hi = counters.window[cand[idx], opp.action, 1]
+            effect = np.where((offset >= lo) & (offset <= hi), eff, 0.0)
+        own_effect[idx] = np.where(touches, effect, 0.0)
+        damage = table.impact_speed[cand[idx]] * (1.0 - effect)
+        own_lands[idx] = touches & (damage > 1e-9)
+        own_damage[idx] = np.where(touches, damage, 0.0)
+    # (ii) enemies' pending attacks against the chooser's candidates.
+    incoming = []
+    for e in ctx.opponents[chooser]:
+        other = state.avatars[e]
+        if other.target != chooser or not (t - TIME_EPS <= other.hit < math.inf):
+            continue
+        hit_t = other.hit
+        resolved = hit_t < t_end - TIME_EPS
+        lands = np.zeros(m, dtype=bool)
+        damage = np.zeros(m)
+        effect = np.zeros(m)
+        if resolved.any() and not state.caught:
+            idx = np.flatnonzero(resolved)
+            otab = ctx.tables[e]
+            fist = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
+            frac = np.clip((hit_t - t) / dur[idx], 0.0, 1.0)
+            k = np.rint(frac * (K - 1)).astype(int)
+            seg = table.torso[cand[idx], k]
+            hips = _world_from(seg[:, 0], x0, z0, h0)
+            head = _world_from(seg[:, 1], x0, z0, h0)
+            touches = segment_distance(fist[None, :], hips, head) <= BODY_RADIUS
+            matrix = ctx.counters.get((e, chooser))
+            eff = np.zeros(len(idx))
+            if matrix is not None:
+                offset = t - other.start
+                e_row = matrix.effectiveness[other.action, cand[idx]]
+                lo = matrix.window[other.action, cand[idx], 0]
+                hi = matrix.window[other.action, cand[idx], 1]
+                eff = np.where((offset >= lo) & (offset <= hi), e_row, 0.0)
+            dmg = otab.impact_speed[other.action] * (1.0 - eff)
+            effect[idx] = np.where(touches, eff, 0.0)
+            lands[idx] = touches & (dmg > 1e-9)
+            damage[idx] = np.where(touches, dmg, 0.0)
+        incoming.append([e, hit_t, resolved, lands, damage, effect])
+    # Who interrupts whom: the earlier landing hit cancels the later (ties: both land).
+    for entry in incoming:
+        e, hit_t, _, lands, damage, _ = entry
+        own_cancel = lands & (hit_t < own_hit - TIME_EPS)
+        their_cancel = own_lands & (own_hit < hit_t - TIME_EPS) & (target == e)
+        own_lands &= ~own_cancel
+        own_damage = np.where(own_cancel, 0.0, own_damage)
+        lands &= ~their_cancel
+        entry[3] = lands
+        entry[4] = np.where(their_cancel, 0.0, damage)
+        end = np.where(lands, np.minimum(end, hit_t), end)
+    # Damage terms.
+    my_plus = damage_weights(style, table.range_code[cand])
+    opp_sign = 1.0 if ctx.teams[target] == ctx.teams[root] else -1.0
+    value = value + (sign * my_plus - opp_sign * ctx.styles[target].wd_minus) * own_damage
+    for e, _, _, lands, damage, _ in incoming:
+        e_sign = 1.0 if ctx.teams[e] == ctx.teams[root] else -1.0
+        their_plus = damage_weights(ctx.styles[e], ctx.tables[e].range_code[other_action(state, e)])
+        value = value + (e_sign * their_plus - sign * style.wd_minus) * damage
+    # Chase: catching ends the bout.
+    caught = np.zeros(m, dtype=bool)
+    catch_time = np.full(m, math.inf)
+    if ctx.chase and not state.caught:
+        caught, catch_time, catcher_plus, victim = _catches(ctx, state, chooser, target, cand,
+                                                            dur, x0, z0, h0)
+        if caught.any():
+            if ctx.chasers[chooser]:
+                gain = sign * ctx.styles[chooser].wd_plus_short - opp_sign * ctx.styles[target].wd_minus
+            else:
+                gain = opp_sign * ctx.styles[target].wd_plus_short - sign * style.wd_minus
+            value = value + np.where(caught, gain * CATCH_DAMAGE, 0.0)
+    # Pruning of implausible choices (never of forced edges), unless nothing is left.
+    if prune and not forced and m > 1:
+        keep = np.ones(m, dtype=bool)
+        if table.has_attacks:
+            ax, az, _ = position_at(opp_table, opp, np.where(np.isfinite(own_hit), own_hit, t))
+            far = np.hypot(ax - x0, az - z0) > table.reach[cand] + REACH_SLACK
+            keep &= ~((kind == ATTACK) & far)
+            threatened = any(
+                state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
+                and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
+            if not threatened:
+                keep &= kind != DEFENSE
+        mid = t + 0.5 * dur
+        mx, mz, _ = position_at(opp_table, opp, mid)
+        bx, bz = _yaw_apply(h0, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
+        close = (np.hypot(x0 + bx - mx, z0 + bz - mz) < PENETRATION) | (
+            np.hypot(ex - ox, ez - oz) < PENETRATION)
+        keep &= ~close
+        if stats is not None:
+            stats.candidates += m
+        if keep.any() and not keep.all():
+            if stats is not None:
+                stats.pruned += int(m - keep.sum())
+            sel = np.flatnonzero(keep)
+            cand = cand[sel]
+            value, end, own_hit, own_resolved = value[sel], end[sel], own_hit[sel], own_resolved[sel]
+            own_lands, own_damage, own_effect = own_lands[sel], own_damage[sel], own_effect[sel]
+            caught, catch_time = caught[sel], catch_time[sel]
+            for entry in incoming:
+                for i in (2, 3, 4, 5):
+                    entry[i] = entry[i][sel]
+    return Expansion(chooser=chooser, time=t, candidates=cand, value=value,
+                     launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
+                     own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
+                     own_effect=own_effect, incoming=incoming, caught=caught,
+                     catch_time=catch_time)
+
+
+def other_action(state: State, avatar: int) -> int:
+    """Current action index of ``avatar``."""
+    return state.avatars[avatar].action
+
+
+def _world_from(body: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
+    """World points ``(..., 3)`` of body-frame points ``(..., 3)`` at a launch pose."""
+    wx, wz = _yaw_apply(heading, body[..., 0], body[..., 2])
+    return np.stack([x + wx, body[..., 1], z + wz], axis=-1)
+
+
+def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.ndarray,
+             dur: np.ndarray, x0: float, z0: float, h0: float):
+    """Whether a chaser's hand comes within :data:`CATCH_DISTANCE` of the runaway's torso axis.
+
+    Checked at the sampled instants of each candidate that the other avatar's known motion
+    covers. Returns (caught (m,), first catch time (m,), unused, unused).
+    """
+    table = ctx.tables[chooser]
+    opp = state.avatars[target]
+    opp_table = ctx.tables[target]
+    t = state.avatars[chooser].end
+    fractions = np.linspace(0.0, 1.0, K)
+    times = t + dur[:, None] * fractions[None, :]
+    covered = times <= opp.end + TIME_EPS
+    if ctx.chasers[chooser] == ctx.chasers[target]:
+        return (np.zeros(len(cand), dtype=bool), np.full(len(cand), math.inf), 0.0, target)
+    if ctx.chasers[chooser]:
+        hands = _world_from(table.hands[cand], x0, z0, h0)
+        hips, head = torso_at(opp_table, opp, times)
+        dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
+                          segment_distance(hands[:, :, 1], hips, head))
+    else:
+        frac = np.clip((times - opp.start) / opp_table.duration[opp.action], 0.0, 1.0)
+        k = np.rint(frac * (K - 1)).astype(int)
+        hands = _to_world(opp, opp_table.hands[opp.action, k])
+        seg = table.torso[cand]
+        hips = _world_from(seg[:, :, 0], x0, z0, h0)
+        head = _world_from(seg[:, :, 1], x0, z0, h0)
+        dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
+                          segment_distance(hands[:, :, 1], hips, head))
+    hit = (dist <= CATCH_DISTANCE) & covered
+    caught = hit.any(axis=1)
+    first = np.where(caught, times[np.arange(len(cand)), np.argmax(hit, axis=1)], math.inf)
+    return caught, first, 0.0, target
+
+
+def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTable,
+                    attacker: Avatar, damage: float, point: np.ndarray,
+                    victim_hips: np.ndarray, victim_head: np.ndarray) -> int:
+    """The hit reaction for an impact: by height (head or body), side and strength.
+
+    Height: the impact point is nearer the head than the hips' level plus two thirds of the
+    torso; strength: ``damage`` against :data:`HEAVY_HIT` and :data:`KNOCKDOWN_HIT`; side:
+    the reaction's direction matching where the strike arrived (victim's frame). Ties go to
+    the lowest index, so the choice is deterministic.
+    """
+    height = 0 if point[1] >= victim_hips[1] + 0.66 * (victim_head[1] - victim_hips[1]) else 1
+    strength = 2 if damage >= KNOCKDOWN_HIT else 1 if damage >= HEAVY_HIT else 0
+    rel_x = (point[0] - victim_hips[0]) * math.cos(victim.heading) - (
+        point[2] - victim_hips[2]) * math.sin(victim.heading)
+    side = "left" if rel_x > 0.05 else "right" if rel_x < -0.05 else "middle"
+    best, best_score = int(table.reactions[0]), -math.inf
+    for i, reaction in enumerate(table.reactions):
+        score = (-2.0 * abs(int(table.reaction_strength[i]) - strength)
+                 - 1.0 * abs(int(table.reaction_height[i]) - height)
+                 + 0.5 * (table.actions[reaction].direction == side))
+        if score > best_score + 1e-12:
+            best, best_score = int(reaction), score
+    return best
+
+
+def child(ctx: Context, state: State, exp: Expansion, k: int,
+          events: list | None = None) -> State:
+    """The state after the chooser launches candidate ``k`` of ``exp``.
+
+    With ``events`` a list, appends (time, kind, actor, target, action index, damage, point,
+    velocity) tuples for the bout's timeline.
+    """
+    c = exp.chooser
+    table = ctx.tables[c]
+    a = int(exp.candidates[k])
+    x0, z0, h0 = exp.launch
+    t = exp.time
+    avatars = list(state.avatars)
+    me_old = state.avatars[c]
+    checkpoint = me_old.checkpoint
+    points = ctx.checkpoints[c]
+    if points is not None and checkpoint < len(points):
+        dx, dz = _yaw_apply(h0, table.delta[a, 0], table.delta[a, 1])
+        if math.hypot(x0 + dx - points[checkpoint][0], z0 + dz - points[checkpoint][1]) \
+                <= CHECKPOINT_RADIUS:
+            checkpoint += 1
+    forced_next = table.get_up if (table.actions[a].label == "knockdown" and table.get_up >= 0) \
+        else -1
+    pending = float(exp.own_hit[k]) if not exp.own_resolved[k] else math.inf
+    me = Avatar(x0, z0, h0, a, t, float(exp.end[k]), hit=pending, target=exp.target,
+                forced=forced_next, checkpoint=checkpoint)
+    if events is not None:
+        events.append((t, "launch", c, -1, a, 0.0, (x0, 0.0, z0), (0.0, 0.0, 0.0)))
+    target = exp.target
+    if exp.own_resolved[k] and not state.caught:
+        opp = avatars[target]
+        point = _world_from(table.effector_at_hit[a], x0, z0, h0)
+        velocity = _world_from(table.velocity_at_hit[a], 0.0, 0.0, h0)
+        hit_time = float(exp.own_hit[k])
+        if exp.own_lands[k]:
+            damage = float(exp.own_damage[k])
+            hips, head = torso_at(ctx.tables[target], opp, hit_time)
+            reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head)
+            avatars[target] = Avatar(opp.x, opp.z, opp.heading, opp.action, opp.start, hit_time,
+                                     hit=math.inf, target=opp.target, forced=reaction,
+                                     checkpoint=opp.checkpoint)
+            if events is not None:
+                events.append((hit_time, "hit", c, target, a, damage, tuple(point), tuple(velocity)))
+                if ctx.tables[target].actions[reaction].label == "knockdown":
+                    events.append((hit_time, "knockdown", c, target, a, damage,
+                                   tuple(point), tuple(velocity)))
+        elif exp.own_effect[k] > 0 and events is not None:
+            label = ctx.tables[target].actions[opp.action].label
+            kind = "dodge" if label in DODGE_LABELS else "block"
+            events.append((hit_time, kind, target, c, opp.action,
+                           float(exp.own_damage[k]), tuple(point), tuple(velocity)))
+    for e, hit_time, resolved, lands, damage, effect in exp.incoming:
+        if not resolved[k]:
+            continue
+        other = avatars[e]
+        otab = ctx.tables[e]
+        point = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
+        velocity = _world_from(otab.velocity_at_hit[other.action], 0.0, 0.0, other.heading)
+        avatars[e] = Avatar(other.x, other.z, other.heading, other.action, other.start, other.end,
+                            hit=math.inf, target=other.target, forced=other.forced,
+                            checkpoint=other.checkpoint)
+        if lands[k]:
+            hips, head = torso_at(table, me, hit_time)
+            reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head)
+            me = Avatar(me.x, me.z, me.heading, me.action, me.start, hit_time, hit=math.inf,
+                        target=me.target, forced=reaction, checkpoint=me.checkpoint)
+            if events is not None:
+                events.append((hit_time, "hit", e, c, other.action, float(damage[k]),
+                               tuple(point), tuple(velocity)))
+                if table.actions[reaction].label == "knockdown":
+                    events.append((hit_time, "knockdown", e, c, other.action, float(damage[k]),
+                                   tuple(point), tuple(velocity)))
+        elif effect[k] > 0 and events is not None:
+            kind = "dodge" if table.actions[a].label in DODGE_LABELS else "block"
+            events.append((hit_time, kind, c, e, a, float(damage[k]), tuple(point),
+                           tuple(velocity)))
+    avatars[c] = me
+    uses = list(state.uses)
+    uses[c] = uses[c] + (a,)
+    caught = state.caught or bool(exp.caught[k])
+    if exp.caught[k] and events is not None:
+        chaser, runaway = (c, target) if ctx.chasers[c] else (target, c)
+        events.append((float(exp.catch_time[k]), "caught", chaser, runaway, -1, 0.0,
+                       (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    return State(tuple(avatars), tuple(uses), caught)
+
+
+def next_chooser(ctx: Context, state: State, root: int) -> int:
+    """Who chooses next: the earliest end; ties go to the root, then by prim path."""
+    ends = [a.end for a in state.avatars]
+    first = min(ends)
+    tied = [i for i, e in enumerate(ends) if e <= first + TIME_EPS]
+    if len(tied) == 1:
+        return tied[0]
+    if root in tied:
+        return root
+    return min(tied, key=lambda i: ctx.paths[i])
+
+
+def is_terminal(ctx: Context, state: State) -> bool:
+    """A node past the horizon, or after a catch, has no children."""
+    return state.caught or min(a.end for a in state.avatars) >= ctx.horizon - TIME_EPS
+
+
+class Searcher:
+    """Min-max and alpha-beta over the temporal-expansion tree of one decision."""
+
+    def __init__(self, ctx: Context, root: int, prune: bool = True):
+        self.ctx = ctx
+        self.root = root
+        self.prune = prune
+        self.stats = Stats()
+
+    def _maximising(self, chooser: int) -> bool:
+        return self.ctx.teams[chooser] == self.ctx.teams[self.root]
+
+    def minimax(self, state: State, depth: int, path: float = 0.0) -> float:
+        """Plain min-max value of ``state`` searched ``depth`` plies (the reference)."""
+        if depth == 0 or is_terminal(self.ctx, state):
+            self.stats.leaves += 1
+            return path
+        chooser = next_chooser(self.ctx, state, self.root)
+        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
+        self.stats.nodes += 1
+        values = [self.minimax(child(self.ctx, state, exp, k), depth - 1, path + exp.value[k])
+                  for k in range(len(exp.candidates))]
+        return max(values) if self._maximising(chooser) else min(values)
+
+    def alphabeta(self, state: State, depth: int, alpha: float, beta: float,
+                  path: float = 0.0) -> float:
+        """Fail-hard alpha-beta value of ``state`` (children ordered by their edge value).
+
+        At the last ply the children's values are the path plus their edge values, already
+        known from the expansion; the leaves counted are those a sequential alpha-beta in that
+        order visits (up to and including the first cut-off).
+        """
+        if depth == 0 or is_terminal(self.ctx, state):
+            self.stats.leaves += 1
+            return path
+        chooser = next_chooser(self.ctx, state, self.root)
+        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
+        self.stats.nodes += 1
+        maximising = self._maximising(chooser)
+        values = path + exp.value
+        order = np.argsort(-values if maximising else values, kind="stable")
+        if depth == 1 or not _any_children(self.ctx, exp):
+            if maximising:
+                cut = np.flatnonzero(values[order] >= beta)
+            else:
+                cut = np.flatnonzero(values[order] <= alpha)
+            self.stats.leaves += int(cut[0] + 1) if len(cut) else len(order)
+            best = float(values[order[0]])
+            return best
+        if maximising:
+            best = -math.inf
+            for k in order:
+                v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
+                                   float(values[k]))
+                if v > best:
+                    best = v
+                if best > alpha:
+                    alpha = best
+                if alpha >= beta:
+                    break
+            return best
+        best = math.inf
+        for k in order:
+            v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
+                               float(values[k]))
+            if v < best:
+                best = v
+            if best < beta:
+                beta = best
+            if alpha >= beta:
+                break
+        return best
+
+    def root_values(self, state: State, depth: int, exact: bool, use_alphabeta: bool = True):
+        """(expansion, values) of the root's choices; ``exact`` searches each in a full window.
+
+        Without ``exact`` the values of choices other than the best are bounds, but the best
+        and its value are exact; ties go to the lowest action index.
+        """
+        exp = expand(self.ctx, state, self.root, self.root, stats=self.stats, prune=self.prune)
+        self.stats.nodes += 1
+        values = exp.value.copy()
+        if depth <= 1:
+            self.stats.leaves += len(values)
+            return exp, values
+        order = np.argsort(-values, kind="stable")
+        best = -math.inf
+        out = np.full(len(values), -math.inf)
+        for k in order:
+            sub = child(self.ctx, state, exp, int(k))
+            if not use_alphabeta:
+                v = self.minimax(sub, depth - 1, float(values[k]))
+            elif exact:
+                v = self.alphabeta(sub, depth - 1, -math.inf, math.inf, float(values[k]))
+            else:
+                # Open just below the best so far, so a tie is resolved exactly.
+                alpha = best - 1e-9 * max(1.0, abs(best)) if best > -math.inf else -math.inf
+                v = self.alphabeta(sub, depth - 1, alpha, math.inf, float(values[k]))
+            out[k] = v
+            best = max(best, v)
+        return exp, out
+
+
+def _any_children(ctx: Context, exp: Expansion) -> bool:
+    """Always true; kept as the hook where a node could be known to have only leaves."""
+    return True
+
+
+def best_index(exp: Expansion, values: np.ndarray) -> int:
+    """Index of the best root choice: highest value, ties to the lowest action index."""
+    top = values.max()
+    tied = np.flatnonzero(values >= top)
+    return int(tied[np.argmin(exp.candidates[tied])])
