@@ -127,7 +127,82 @@ def _run_schemas(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_validate, _add_inspect, _add_schemas]  # the _add_<verb> functions, in the order --help lists them
+def _add_ingest(sub) -> None:
+    p = sub.add_parser("ingest", help="turn capture takes into a motion library layer",
+                       description="Segment takes (BVH, or UsdSkel SkelAnimation in a USD file) "
+                                   "into actions at double-support centres, label them, build "
+                                   "the action-level motion graph and the offense/defense "
+                                   "table, and write one FightMotionLibrary layer (.usdc by "
+                                   "default, .usda when -o ends in .usda).")
+    p.add_argument("takes", nargs="+", metavar="TAKE",
+                   help="capture files of one performer (.bvh, .usd, .usda, .usdc)")
+    p.add_argument("--performer", required=True, help="who performed the takes")
+    p.add_argument("-o", "--output", metavar="LIBRARY",
+                   help="library layer to write (default: <first take>.library.usdc here)")
+    p.add_argument("--name", help="library prim name (default: the performer, made valid)")
+    p.add_argument("--style-tag", action="append", default=[], metavar="TAG",
+                   help="style tag such as energetic (repeatable)")
+    p.add_argument("--joint-map", metavar="FILE",
+                   help="file of 'role = JointName' lines for skeletons with unusual names "
+                        "(roles: hips, head, leftFoot, rightFoot, leftToe, rightToe, leftHand, "
+                        "rightHand, leftShoulder, rightShoulder, leftHip, rightHip)")
+    p.add_argument("--animation", metavar="PRIM",
+                   help="SkelAnimation prim path to read from USD takes (default: the first)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(run=_run_ingest)
+
+
+def _run_ingest(args: argparse.Namespace) -> int:
+    import json
+    import re
+    from pathlib import Path
+
+    from usdfight.analysis.joints import read_joint_map
+    from usdfight.analysis.library import build_library
+    from usdfight.motion.bvh import read_bvh
+    from usdfight.usd.library_io import write_library
+    from usdfight.usd.skel import read_animation
+
+    output = Path(args.output or f"{Path(args.takes[0]).stem}.library.usdc")
+    if output.suffix not in (".usdc", ".usda", ".usd"):
+        raise BadUsage(f"ingest: output {output} must end in .usdc, .usd or .usda")
+    name = args.name or re.sub(r"\W", "_", args.performer) or "library"
+    if name[0].isdigit():
+        name = f"_{name}"
+    overrides = read_joint_map(args.joint_map) if args.joint_map else None
+    clips = []
+    for take in args.takes:
+        _say(args, f"ingest: reading {take}")
+        if Path(take).suffix.lower() == ".bvh":
+            clips.append(read_bvh(take))
+        else:
+            clips.append(read_animation(take, args.animation))
+    shown = {"step": ""}
+
+    def progress(step: str, share: float) -> None:
+        if step != shown["step"]:
+            shown["step"] = step
+            filled = int(round(share * 20))
+            _say(args, f"ingest: [{'#' * filled}{'.' * (20 - filled)}] {share:4.0%} {step}")
+
+    library, report = build_library(clips, name, args.performer, overrides,
+                                    tuple(args.style_tag), progress,
+                                    source=", ".join(args.takes))
+    write_library(output, library, source_files=list(args.takes))
+    report["output"] = str(output)
+    if args.json:
+        print(json.dumps(report, indent=2, sort_keys=True, default=str))
+    else:
+        from usdfight.analysis.library import summary_lines
+
+        print("\n".join(summary_lines(report)))
+    return EXIT_OK
+
+
+
+
+_VERBS: list = [_add_validate, _add_inspect, _add_schemas, _add_ingest]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:

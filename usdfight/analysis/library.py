@@ -181,3 +181,40 @@ def _trajectories(actions: list[Action], feature_sets: list[classify.TakeFeature
                 "high": body[:, joints.head], "middle": torso, "low": body[:, joints.hips],
                 "hands": body[:, [joints.left_hand, joints.right_hand]]}
     return counters.Trajectories(effector, targets)
+
+
+def summary_lines(report: dict) -> list[str]:
+    """The ingest summary table (takes and cut rules, actions by kind and label, graph,
+    counters) as text lines."""
+    lines = [f"{'take':<32} {'seconds':>8} {'actions':>8}  cuts by rule"]
+    for take in report["takes"]:
+        rules = ", ".join(f"{rule} {count}" for rule, count in take["cuts"].items()
+                          if rule not in ("takeStart", "takeEnd"))
+        lines.append(f"{str(take['take'])[:32]:<32} {take['seconds']:>8.1f} "
+                     f"{take['segments']:>8}  {rules}")
+    lines.append("")
+    lines.append(f"{'kind':<12} {'actions':>8}  labels")
+    for kind, count in report["by_kind"].items():
+        labels = ", ".join(f"{label} {n}" for label, n in report["by_label"].items()
+                           if label in _labels_of(kind))
+        lines.append(f"{kind:<12} {count:>8}  {labels}")
+    lines.append(f"{'total':<12} {report['actions']:>8}")
+    lines.append("")
+    lines.append(f"graph: {report['nodes']} pose nodes (largest radius "
+                 f"{report['max_node_rms_m'] * 100:.1f} cm RMS), largest strongly connected "
+                 f"component {report['lscc_share_before_repair']:.0%} of actions before repair; "
+                 f"{report['reattached']} edge ends re-attached, {report['trimmed']} trimmed")
+    counters_report = report["counters"]
+    lines.append(f"counters: {counters_report['rows']} rows from {counters_report['attacks']} "
+                 f"attacks x {counters_report['defenses']} defenses "
+                 f"({counters_report['pairs_rejected_by_replay']} of "
+                 f"{counters_report['pairs_replayed']} replayed pairs rejected)")
+    if "output" in report:
+        lines.append(f"wrote {report['output']}")
+    return lines
+
+
+def _labels_of(kind: str) -> tuple[str, ...]:
+    from usdfight.records import LABELS_BY_KIND
+
+    return LABELS_BY_KIND.get(kind, ())
