@@ -127,6 +127,125 @@ def _run_schemas(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _add_solve(sub) -> None:
+    p = sub.add_parser("solve", help="plan and simulate a fight shot into UsdSkel layers",
+                       description="Read a shot (fighters with FightAvatarAPI bound to motion "
+                                   "libraries and styles), plan every fighter's actions with the "
+                                   "temporal-expansion game tree and write out/shot_solved.usda "
+                                   "with one animation layer per fighter and a FightEvent layer "
+                                   "(DESIGN.md output layout). The shot is never modified.")
+    p.add_argument("shot", metavar="SHOT", help="the shot stage (.usda/.usdc/.usd)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help="the composed result to write, e.g. out/shot_solved.usda; its layers "
+                        "go beside it")
+    p.add_argument("--frames", metavar="START:END",
+                   help="time codes to solve, inclusive (default: the FightShot's range)")
+    p.add_argument("--seed", type=int, help="seed of every random choice (default: the shot's)")
+    p.add_argument("--json", action="store_true",
+                   help="print the per-fighter summary as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--no-physics", action="store_true",
+                   help="write the planned (kinematic) motion without contact physics")
+    p.add_argument("--usda", action="store_true",
+                   help="write the fighter layers as text .usda instead of binary .usdc")
+    p.set_defaults(run=_run_solve)
+
+
+def _solve_progress(args: argparse.Namespace, frame_count: int, fps: float):
+    """A callback taking frames completed: a bar on a terminal, else a line per second."""
+    total_seconds = (frame_count - 1) / fps if frame_count > 1 else 0.0
+    state = {"second": 0}
+
+    def report(frames_done: int) -> None:
+        if getattr(args, "quiet", False):
+            return
+        seconds = min(frames_done, frame_count) / fps
+        if sys.stderr.isatty():
+            width = 30
+            filled = int(width * min(frames_done, frame_count) / max(frame_count, 1))
+            print(f"\rsolve [{'#' * filled}{'.' * (width - filled)}] {seconds:5.1f} of "
+                  f"{total_seconds:.1f} s", end="" if frames_done < frame_count else "\n",
+                  file=sys.stderr, flush=True)
+            return
+        while state["second"] + 1 <= seconds:
+            state["second"] += 1
+            print(f"solve: {state['second']} s of {total_seconds:.1f} s animated",
+                  file=sys.stderr, flush=True)
+
+    return report
+
+
+def _run_solve(args: argparse.Namespace) -> int:
+    import inspect
+    import json
+    import os
+    from pathlib import Path
+
+    from usdfight import plan
+    from usdfight.usd.output import fighter_layer_name, write_result
+    from usdfight.usd.shot import parse_frames, read_shot
+
+    out = Path(args.output)
+    if out.suffix not in (".usda", ".usdc", ".usd"):
+        raise BadUsage(f"-o {out}: the result must be a .usda, .usdc or .usd file")
+    frames = parse_frames(args.frames) if args.frames else None
+    _say(args, f"solve: reading {args.shot}")
+    setup = read_shot(args.shot, frames=frames, seed=args.seed)
+    suffix = ".usda" if args.usda else ".usdc"
+    planned = [out, out.parent / "solve.usda", out.parent / "events.usda"]
+    planned += [out.parent / fighter_layer_name(f.path, suffix) for f in setup.fighters]
+    inputs = set(setup.input_files)
+    for target in planned:
+        if os.path.realpath(target) in inputs:
+            raise BadUsage(f"-o {out}: writing it would overwrite the input layer {target}; "
+                           "choose an output folder away from the shot's files")
+    _say(args, f"solve: {len(setup.fighters)} fighters, {setup.frame_count} frames at "
+               f"{setup.fps:g} fps, seed {setup.seed}")
+    progress = _solve_progress(args, setup.frame_count, setup.fps)
+    options = {}
+    if "progress" in inspect.signature(plan.solve_bout).parameters:
+        options["progress"] = progress
+    result = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count, setup.fps,
+                             setup.seed, **options)
+    progress(setup.frame_count)
+    if not args.no_physics:
+        result = _simulate_physics(result, setup)
+    command = ["solve", args.shot]
+    if args.frames:
+        command += ["--frames", args.frames]
+    if args.seed is not None:
+        command += ["--seed", str(args.seed)]
+    if args.no_physics:
+        command.append("--no-physics")
+    if args.usda:
+        command.append("--usda")
+    written = write_result(out, args.shot, setup, result,
+                           {"command": command, "input_hash": setup.input_hash,
+                            "seed": setup.seed}, fighter_suffix=suffix)
+    _say(args, f"solve: wrote {out} ({len(written)} files, {len(result.events)} events)")
+    if args.json:
+        summary = {"output": str(out), "seed": setup.seed,
+                   "frames": [setup.start, setup.end],
+                   "fighters": {m.fighter: m.summary for m in result.motions},
+                   "events": len(result.events)}
+        print(json.dumps(summary, indent=2, sort_keys=True, default=str))
+    return EXIT_OK
+
+
+def _simulate_physics(result, setup):
+    """Contact physics over the planned bout when :mod:`usdfight.physics.simulate` exists."""
+    try:
+        from usdfight.physics import simulate
+    except ImportError:
+        simulate = None
+    simulate_bout = getattr(simulate, "simulate_bout", None)
+    if simulate_bout is None:
+        logging.getLogger(__name__).info("contact physics is not in this build; writing the "
+                                         "planned motion")
+        return result
+    return simulate_bout(result, setup.fighters, setup.libraries)
+
+
 def _add_ingest(sub) -> None:
     p = sub.add_parser("ingest", help="turn capture takes into a motion library layer",
                        description="Segment takes (BVH, or UsdSkel SkelAnimation in a USD file) "
@@ -200,9 +319,7 @@ def _run_ingest(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-
-
-_VERBS: list = [_add_validate, _add_inspect, _add_schemas, _add_ingest]  # the _add_<verb> functions, in the order --help lists them
+_VERBS: list = [_add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:

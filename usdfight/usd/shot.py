@@ -13,13 +13,17 @@ into plain records in metres, Y up, and seconds, so the solver never sees ``pxr`
 - the solve runs one frame per time code at the stage's ``timeCodesPerSecond``.
 
 Bad input stops here with one line naming the prim (exit 2, nothing written): a missing or
-mistyped library or style, a library without attacks, reactions found nowhere, a depth of 0
-or beyond :data:`MAX_SEARCH_DEPTH`, an empty or reversed frame range, fighters overlapping at
-the start (closer than :data:`MIN_START_SEPARATION_M`).
+mistyped library or style, hit reactions found nowhere for a fighter whose opponents can
+attack, a depth of 0 or beyond :data:`MAX_SEARCH_DEPTH`, an empty or reversed frame range,
+fighters overlapping at the start (closer than :data:`MIN_START_SEPARATION_M`). Which
+libraries may lack attacks (runners in a chase) is the planner's call
+(:func:`usdfight.plan.solve_bout`). A fighter without ``fight:team`` is a team of its own
+(its prim path).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 from dataclasses import dataclass, field
@@ -94,6 +98,10 @@ class ShotSetup:
     seconds, ``workers``)."""
     rigs: dict[str, FighterRig] = field(default_factory=dict)
     """Per fighter prim path, where its animation is written."""
+    input_files: tuple[str, ...] = ()
+    """Absolute paths of every layer file the composed shot uses (never to be written)."""
+    input_hash: str = ""
+    """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
 
     @property
     def frame_count(self) -> int:
@@ -175,16 +183,33 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
 
     _check_separation(fighters)
     libraries = {key: read_library(stage, key) for key in library_paths}
-    for fighter in fighters:
-        _check_library(fighter, libraries)
+    _check_reactions(fighters, libraries)
     default_prim = stage.GetDefaultPrim()
+    input_files = _layer_files(stage)
     return ShotSetup(
         path=str(path), fighters=fighters, libraries=libraries, styles=styles,
         start=start, end=end, time_codes_per_second=time_codes_per_second,
         frames_per_second=float(stage.GetFramesPerSecond()), up_axis=up_axis,
         metres_per_unit=metres_per_unit, seed=shot_seed,
         default_prim=default_prim.GetName() if default_prim else "",
-        shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs)
+        shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs,
+        input_files=input_files, input_hash=_contents_hash(input_files))
+
+
+def _layer_files(stage: Usd.Stage) -> tuple[str, ...]:
+    """Absolute real paths of the file-backed layers the stage uses, sorted."""
+    files = set()
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous or not layer.realPath:
+            continue
+        files.add(os.path.realpath(layer.realPath))
+    return tuple(sorted(files))
+
+
+def _contents_hash(files: tuple[str, ...]) -> str:
+    """SHA-256 of the sorted SHA-256 digests of the files' bytes (independent of location)."""
+    digests = sorted(hashlib.sha256(Path(name).read_bytes()).hexdigest() for name in files)
+    return hashlib.sha256("\n".join(digests).encode("ascii")).hexdigest()
 
 
 # --- helpers ---------------------------------------------------------------------------
@@ -355,14 +380,16 @@ def _check_separation(fighters: list[Fighter]) -> None:
                                f"overlap; place them at least {MIN_START_SEPARATION_M} m apart")
 
 
-def _check_library(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> None:
-    """Attacks in the fighter's library; reactions in it or in its reaction library."""
-    library = libraries[fighter.library]
-    if not any(action.kind == "attack" for action in library.actions):
-        raise EmptyLibrary(f"{fighter.library}: the motion library of {fighter.path} has no "
-                           "attacks; ingest takes with attacks or relabel some actions")
-    reactions = [libraries[key] for key in (fighter.library, fighter.reaction_library) if key]
-    if not any(action.kind == "reaction" for lib in reactions for action in lib.actions):
-        raise EmptyLibrary(f"{fighter.path}: neither its library {fighter.library} nor a "
-                           "fight:reactionLibrary has hit reactions; set fight:reactionLibrary "
-                           "to a library with reactions")
+def _check_reactions(fighters: list[Fighter], libraries: dict[str, MotionLibrary]) -> None:
+    """A fighter whose opponents can attack needs hit reactions, its own or borrowed."""
+    def has(key: str, kind: str) -> bool:
+        return bool(key) and any(action.kind == kind for action in libraries[key].actions)
+
+    for fighter in fighters:
+        attacked = any(other.team != fighter.team and has(other.library, "attack")
+                       for other in fighters)
+        if attacked and not (has(fighter.library, "reaction")
+                             or has(fighter.reaction_library, "reaction")):
+            raise EmptyLibrary(f"{fighter.path}: neither its library {fighter.library} nor a "
+                               "fight:reactionLibrary has hit reactions; set "
+                               "fight:reactionLibrary to a library with reactions")
