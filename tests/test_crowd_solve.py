@@ -27,14 +27,22 @@ from usdfight.motion.skeleton import Clip, Skeleton
 HERE = Path(__file__).resolve().parent
 
 
+TINY_OFFSETS = np.array([[0, 0.9, 0], [0.1, 0, 0], [-0.1, 0, 0], [0, 0.5, 0], [0.2, 0, 0],
+                         [-0.2, 0, 0]])
+
+
 def tiny_library(name: str = "/Libraries/tiny") -> records.MotionLibrary:
-    """A 2-joint library with one idle action (all the crowd layer needs to know of it)."""
-    skeleton = Skeleton(("Hips", "Head"), np.array([-1, 0]), np.array([[0, 0.9, 0], [0, 0.6, 0]]))
+    """A 6-joint library (hips, hips sides, chest, shoulders) with one idle action: all the
+    crowd layer needs to know of a library."""
+    skeleton = Skeleton(("Hips", "LeftHip", "RightHip", "Chest", "LeftShoulder",
+                         "RightShoulder"), np.array([-1, 0, 0, 0, 3, 3]), TINY_OFFSETS)
     frames = 30
-    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (frames, 2, 1))
-    lrot[:, 1] = quat_from_yaw(0.2 * np.sin(np.linspace(0, 2 * np.pi, frames)))
+    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (frames, 6, 1))
+    lrot[:, 3] = quat_from_yaw(0.2 * np.sin(np.linspace(0, 2 * np.pi, frames)))
     lpos = np.tile(skeleton.offsets, (frames, 1, 1))
-    joints = records.JointMap(*([0] * 2 + [1] * 10))
+    joints = records.JointMap(hips=0, head=3, left_foot=1, right_foot=2, left_toe=1,
+                              right_toe=2, left_hand=4, right_hand=5, left_shoulder=4,
+                              right_shoulder=5, left_hip=1, right_hip=2)
     idle = records.Action("a0000", 0, 0, frames - 1, "idle", "idle")
     return records.MotionLibrary(name, "nobody", skeleton, joints,
                                  [Clip(skeleton, lrot, lpos, 30.0, "tiny")], [idle])
@@ -49,8 +57,8 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
     position = np.array([f.position for f in fighters], dtype=float)
     heading = np.array([f.heading for f in fighters], dtype=float)
     wobble = rng.uniform(0.0, 0.1, size=count)
-    lrot = np.zeros((count, frame_count, 2, 4))
-    lpos = np.zeros((count, frame_count, 2, 3))
+    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (count, frame_count, 6, 1))
+    lpos = np.tile(TINY_OFFSETS, (count, frame_count, 1, 1)).astype(float)
     launches = [[] for _ in range(count)]
     events = []
     for frame in range(frame_count):
@@ -74,9 +82,8 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
         position += step
         for i in range(count):
             lrot[i, frame, 0] = quat_from_yaw(heading[i])
-            lrot[i, frame, 1] = quat_from_yaw(wobble[i] * np.sin(frame / 5.0))
+            lrot[i, frame, 3] = quat_from_yaw(wobble[i] * np.sin(frame / 5.0))
             lpos[i, frame, 0] = (position[i, 0], 0.9, position[i, 1])
-            lpos[i, frame, 1] = (0.0, 0.6, 0.0)
     motions = []
     for i, fighter in enumerate(fighters):
         library = libraries[fighter.library]
@@ -124,7 +131,7 @@ def test_a_crowd_solve_covers_the_shot_and_joins_windows_without_jumps():
     result = _solve()
     assert [m.fighter for m in result.motions] == [f.path for f in brawl()]
     for motion in result.motions:
-        assert motion.lrot.shape == (121, 2, 4)
+        assert motion.lrot.shape == (121, 6, 4)
         steps = np.linalg.norm(np.diff(motion.lpos[:, 0], axis=0), axis=-1)
         assert steps.max() < 3.0 / 30.0  # walking pace, no jump at any window boundary
     assert result.stats["crowd"]["windows"] == 4

@@ -134,24 +134,34 @@ class CrowdState:
     """Last frame ``(lrot (J, 4), lpos (J, 3))`` per fighter; empty at the shot start."""
     grouping: Grouping | None
     """The groups of the window just completed, None at the shot start."""
+    checkpoints: dict[str, int] = dataclasses.field(default_factory=dict)
+    """Path checkpoints each fighter has passed so far (the next window starts at the next)."""
 
 
 def initial_state(fighters: list[records.Fighter]) -> CrowdState:
     """The state at the first frame: the fighters where the shot places them."""
     return CrowdState({f.path: tuple(f.position) for f in fighters},
-                      {f.path: float(f.heading) for f in fighters}, {}, None)
+                      {f.path: float(f.heading) for f in fighters}, {}, None,
+                      {f.path: 0 for f in fighters})
 
 
-def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter]) -> CrowdState:
-    """The state at the end of a window from its pieces."""
+def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
+                libraries: dict[str, records.MotionLibrary], before: CrowdState) -> CrowdState:
+    """The state at the end of a window from its pieces and the state it started from."""
+    library_of = {f.path: libraries[f.library] for f in fighters}
     positions, headings, poses = {}, {}, {}
+    checkpoints = dict(before.checkpoints)
     members = []
     idle = []
     for piece in pieces:
         for path in piece.members:
             rot, pos = piece.lrot[path][-1], piece.lpos[path][-1]
-            positions[path], headings[path] = floor_state(rot[0], pos[0])
+            library = library_of[path]
+            positions[path], headings[path] = floor_state(rot, pos, library.takes[0].skeleton,
+                                                          library.joints)
             poses[path] = (rot, pos)
+            passed = piece.summaries.get(path, {}).get("checkpoints_passed", 0)
+            checkpoints[path] = checkpoints.get(path, 0) + int(passed or 0)
         if piece.idle:
             idle.extend(piece.members)
         else:
@@ -161,7 +171,8 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter]) -> Cr
         raise BadInput(f"crowd work file lacks fighter {missing[0]}: delete the work folder "
                        "and solve again")
     members.sort(key=lambda group: group.members)
-    return CrowdState(positions, headings, poses, Grouping(tuple(members), tuple(sorted(idle))))
+    return CrowdState(positions, headings, poses, Grouping(tuple(members), tuple(sorted(idle))),
+                      checkpoints)
 
 
 def group_window(fighters: list[records.Fighter], state: CrowdState,
@@ -182,8 +193,14 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
     explicit = [tuple(f.opponents) for f in fighters]
 
     def placed(path: str, opponents: tuple[str, ...]) -> records.Fighter:
-        return dataclasses.replace(by_path[path], position=state.positions[path],
-                                   heading=state.headings[path], opponents=opponents)
+        fighter = by_path[path]
+        points = fighter.path_points
+        if points is not None:
+            remaining = np.asarray(points, dtype=float)[state.checkpoints.get(path, 0):]
+            points = remaining if len(remaining) else None
+        return dataclasses.replace(fighter, position=state.positions[path],
+                                   heading=state.headings[path], opponents=opponents,
+                                   path_points=points)
 
     tasks = []
     common = {"window": window, "fps": settings.fps, "blend_frames": settings.blend_frames,
@@ -318,7 +335,7 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
                 solved_windows += 1
                 solved_seconds += time.perf_counter() - window_started
             all_pieces.append(pieces)
-            state = state_after(pieces, fighters)
+            state = state_after(pieces, fighters, libraries, state)
             if progress is not None:
                 left = len(windows) - window.index - 1
                 pace = solved_seconds / solved_windows if solved_windows else 0.0
@@ -351,6 +368,61 @@ def _merge_numbers(into: dict, more: dict) -> None:
             into.setdefault(key, value)
 
 
+def merge_summaries(per_window: list[dict]) -> dict:
+    """One fighter's summary over the shot from its per-window planner summaries.
+
+    Counts and damage add up (``actions_by_kind`` key by key); ``caught_at`` is the first
+    catch; ``median_distance_m`` is recomputed over the whole shot by the caller (a median
+    does not add); any other number adds and any other value keeps its first.
+    """
+    out: dict = {}
+    for summary in per_window:
+        for key in sorted(summary):
+            value = summary[key]
+            if key == "caught_at":
+                if value is not None and out.get(key) is None:
+                    out[key] = value
+                else:
+                    out.setdefault(key, None)
+            elif key == "median_distance_m":
+                out.setdefault(key, value)
+            elif isinstance(value, dict):
+                _merge_numbers(out.setdefault(key, {}), value)
+                out[key] = dict(sorted(out[key].items()))
+            elif isinstance(value, (int, float)) and not isinstance(value, bool) \
+                    and isinstance(out.get(key, 0), (int, float)):
+                out[key] = out.get(key, 0) + value
+            else:
+                out.setdefault(key, value)
+    return out
+
+
+def nearest_opponent_distances(motions: list[records.FighterMotion],
+                               fighters: list[records.Fighter]) -> list[np.ndarray]:
+    """Per fighter ``(F,)`` floor distance from its hips to the nearest opponent's, metres
+    (any opponent of the layout it may fight; infinite when it has none)."""
+    from usdfight.crowd.metrics import eligibility
+    from usdfight.motion.skeleton import fk
+
+    order = {f.path: i for i, f in enumerate(fighters)}
+    allowed = eligibility(fighters)
+    hips = []
+    for motion in motions:
+        _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
+        hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
+    hips = np.stack(hips, axis=1)  # (F, N, 2) in motion order
+    out = []
+    for i, motion in enumerate(motions):
+        mine = allowed[order[motion.fighter]]
+        others = [j for j, m in enumerate(motions) if mine[order[m.fighter]]]
+        if not others:
+            out.append(np.full(hips.shape[0], np.inf))
+            continue
+        gaps = np.linalg.norm(hips[:, others] - hips[:, i:i + 1], axis=-1)
+        out.append(gaps.min(axis=1))
+    return out
+
+
 def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[records.Fighter],
                     libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
                     windows: list[Window]) -> records.BoutResult:
@@ -361,7 +433,7 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
     rot_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     pos_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     launches: dict[str, list[records.Launch]] = {f.path: [] for f in fighters}
-    summaries: dict[str, dict] = {f.path: {} for f in fighters}
+    window_summaries: dict[str, list[dict]] = {f.path: [] for f in fighters}
     events: list[records.Event] = []
     stats: dict = {}
     for w, pieces in enumerate(window_pieces):
@@ -371,7 +443,7 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
                 rot_parts[path].append(piece.lrot[path][first:])
                 pos_parts[path].append(piece.lpos[path][first:])
                 launches[path].extend(piece.launches[path])
-                _merge_numbers(summaries[path], piece.summaries.get(path, {}))
+                window_summaries[path].append(piece.summaries.get(path, {}))
             events.extend(piece.events)
             _merge_numbers(stats, piece.stats)
     motions = []
@@ -386,7 +458,10 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
             fighter=fighter.path, skeleton=library.skeleton, joints=library.joints,
             lrot=lrot, lpos=lpos, team=fighter.team,
             launches=sorted(launches[fighter.path], key=lambda l: (l.frame, l.action)),
-            summary=summaries[fighter.path]))
+            summary=merge_summaries(window_summaries[fighter.path])))
     events.sort(key=lambda e: (e.time, e.actor, e.kind, e.target, e.action))
+    for motion, distance in zip(motions, nearest_opponent_distances(motions, fighters)):
+        if "median_distance_m" in motion.summary:
+            motion.summary["median_distance_m"] = float(np.median(distance))
     stats["crowd"] = crowd_figures(window_pieces, fighters, motions, settings, windows)
     return records.BoutResult(motions=motions, events=events, fps=settings.fps, stats=stats)

@@ -18,7 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, quat_normalize, yaw_of
+from usdfight.analysis.bodyframe import headings
+from usdfight.motion.rotations import quat_inv, quat_mul, quat_normalize
+from usdfight.motion.skeleton import Skeleton, fk
+from usdfight.records import JointMap
 
 BLEND_SECONDS = 0.25
 """Length of the offset blend at a window boundary, seconds."""
@@ -101,9 +104,14 @@ def join_to_previous(lrot: np.ndarray, lpos: np.ndarray, previous_lrot: np.ndarr
     return out_rot, out_pos
 
 
-def floor_state(lrot_root: np.ndarray, lpos_root: np.ndarray) -> tuple[tuple[float, float], float]:
-    """Floor position (x, z) in metres and heading in radians (0 faces +Z, positive toward
-    +X) of a root joint rotation ``(4,)`` and position ``(3,)``: where a fighter stands."""
-    forward = quat_apply(np.asarray(lrot_root, dtype=float), np.array([0.0, 0.0, 1.0]))
-    heading = float(yaw_of(forward))
-    return (float(lpos_root[0]), float(lpos_root[2])), heading
+def floor_state(lrot: np.ndarray, lpos: np.ndarray, skeleton: Skeleton,
+                joints: JointMap) -> tuple[tuple[float, float], float]:
+    """Where a pose stands: the floor position (x, z) under the hips in metres and the body
+    frame's heading in radians (0 faces +Z, positive toward +X), from local joint rotations
+    ``(J, 4)`` and translations ``(J, 3)``; the same body frame the analysis and the planner
+    use (:mod:`usdfight.analysis.bodyframe`)."""
+    _, gpos = fk(np.asarray(lrot, dtype=float)[None], np.asarray(lpos, dtype=float)[None],
+                 skeleton.parents)
+    heading = float(headings(gpos, joints)[0])
+    hips = gpos[0, joints.hips]
+    return (float(hips[0]), float(hips[2])), heading
