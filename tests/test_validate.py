@@ -120,3 +120,16 @@ def test_schemas_not_registered_is_a_reported_problem():
                          timeout=120, check=False)
     assert run.returncode == 0, run.stderr
     assert "schemasNotRegistered /" in run.stdout.splitlines()
+
+
+def test_shot_with_reversed_range_and_a_non_fighter_is_reported():
+    stage = Usd.Stage.Open(str(DATA / "fight_clean.usda"))
+    shot = stage.DefinePrim("/World/Shot", "FightShot")
+    shot.GetAttribute("fight:startFrame").Set(100.0)
+    shot.GetAttribute("fight:endFrame").Set(50.0)
+    shot.GetAttribute("fight:groupingRadius").Set(0.0)
+    shot.CreateRelationship("fight:fighters").SetTargets(["/World/Red", "/World/Boxer"])
+    problems = [p for p in validate_stage(stage) if p.path == "/World/Shot"]
+    checks = sorted(p.check for p in problems)
+    assert checks == ["emptyShot", "shotFighterNotAvatar", "shotSetting"]
+    assert any("/World/Boxer" in p.message for p in problems)

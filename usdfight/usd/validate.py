@@ -3,7 +3,7 @@
 :func:`validate_stage` runs the usdFight checks (schemas registered, fighters bound to a
 library and a style, relationships to existing prims, action frame ranges, tokens inside
 ``allowedTokens``, counters pairing attacks with defenses, non-negative weights, search
-depth, root-layer unit metadata) plus every error of ``pxr.UsdValidation``
+depth, shot settings, root-layer unit metadata) plus every error of ``pxr.UsdValidation``
 (:func:`usd_validation_problems`, reused by the solver's output tests) on the composed
 stage. :func:`validate_file` opens a file first; unreadable files raise
 :class:`~usdfight.errors.UnreadableFile` for the caller to report (exit 2).
@@ -265,6 +265,36 @@ def _styles(stage: Usd.Stage) -> list[Problem]:
     return problems
 
 
+def _shots(stage: Usd.Stage) -> list[Problem]:
+    """Shots have a frame range, positive grouping settings and fighters with FightAvatarAPI."""
+    problems = []
+    for prim in _fight_prims(stage, "FightShot"):
+        path = str(prim.GetPath())
+        start = prim.GetAttribute("fight:startFrame").Get()
+        end = prim.GetAttribute("fight:endFrame").Get()
+        if start is not None and end is not None and end < start:
+            problems.append(Problem(path, "emptyShot",
+                                    f"fight:endFrame {end:g} is before fight:startFrame "
+                                    f"{start:g} (set the last frame to solve, >= startFrame)"))
+        for name in ("fight:groupingRadius", "fight:regroupInterval"):
+            value = prim.GetAttribute(name).Get()
+            if value is not None and value <= 0:
+                problems.append(Problem(path, "shotSetting",
+                                        f"{name} is {value:g}, not positive (use the fallback "
+                                        "4 m and 2 s, or another positive value)"))
+        workers = prim.GetAttribute("fight:workers").Get()
+        if workers is not None and workers < 0:
+            problems.append(Problem(path, "shotSetting",
+                                    f"fight:workers is {workers}, negative (0 uses every core)"))
+        for target in relationship_targets(prim, "fight:fighters"):
+            fighter = stage.GetPrimAtPath(target)
+            if fighter and not fighter.HasAPI(FIGHTER_API):
+                problems.append(Problem(path, "shotFighterNotAvatar",
+                                        f"fight:fighters lists {target}, which lacks "
+                                        f"{FIGHTER_API} (apply it, or drop the target)"))
+    return problems
+
+
 def _units(stage: Usd.Stage) -> list[Problem]:
     """The root layer authors upAxis, metersPerUnit and timeCodesPerSecond."""
     return [Problem("/", "missingUnits",
@@ -277,7 +307,8 @@ def validate_stage(stage: Usd.Stage, file: str = "") -> list[Problem]:
     """Every problem of the composed ``stage``, sorted by prim path; ``file`` labels them."""
     problems = _registration(stage)
     if not problems or all(p.check != "schemasNotRegistered" for p in problems):
-        for check in (_fighters, _missing_targets, _actions, _tokens, _counters, _styles):
+        for check in (_fighters, _missing_targets, _actions, _tokens, _counters, _styles,
+                      _shots):
             problems += check(stage)
     unit_problems = _units(stage)
     missing = set(missing_unit_metadata(stage))
