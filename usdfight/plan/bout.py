@@ -124,16 +124,9 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
     return int(order[min(int(np.searchsorted(cumulative, pick, side="right")), len(order) - 1)])
 
 
-def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
-               fps: float, seed: int, budget_nodes: int | None = None) -> BoutResult:
-    """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
-
-    Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
-    the world position, metres, Y up), the events sorted by time then actor, and search
-    statistics (decisions, nodes, leaves per decision, share pruned). The same inputs and
-    seed give identical arrays. ``budget_nodes`` caps the expansions of one decision: a
-    decision that would exceed it raises :class:`SearchTooLarge` naming the fighter.
-    """
+def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
+                 frame_count: int, fps: float) -> Context:
+    """Validate the inputs and build the search context (tables, counters, teams, horizon)."""
     _validate(fighters, libraries, frame_count, fps)
     tables = [_table(f, libraries) for f in fighters]
     chase = not any(t.has_attacks for t in tables)
@@ -169,6 +162,23 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                   chasers=tuple(chase and (f.style.wd_plus_short > 0 or f.style.wd_plus_long > 0)
                                 for f in fighters),
                   root_uses=[np.zeros(t.size, dtype=int) for t in tables])
+    return ctx
+
+
+def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
+               fps: float, seed: int, budget_nodes: int | None = None) -> BoutResult:
+    """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
+
+    Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
+    the world position, metres, Y up), the events sorted by time then actor, and search
+    statistics (decisions, nodes, leaves per decision, share pruned). The same inputs and
+    seed give identical arrays. ``budget_nodes`` caps the expansions of one decision: a
+    decision that would exceed it raises :class:`SearchTooLarge` naming the fighter.
+    """
+    ctx = make_context(fighters, libraries, frame_count, fps)
+    tables = ctx.tables
+    paths = ctx.paths
+    horizon = ctx.horizon
     rngs = [np.random.default_rng([seed & 0xFFFFFFFF, zlib.crc32(p.encode())]) for p in paths]
     avatars = tuple(_start_avatar(t, f) for t, f in zip(tables, fighters))
     state = State(avatars, tuple(() for _ in fighters))

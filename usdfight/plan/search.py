@@ -35,8 +35,9 @@ from usdfight.plan.features import DODGE_LABELS, KIND_CODES, ActionTable, Counte
 from usdfight.plan.objective import damage_weights, location_cost
 from usdfight.records import Style
 
-BODY_RADIUS = 0.2
-"""Reach of a strike onto the torso-and-head capsule axis: body half-width plus fist, metres."""
+BODY_RADIUS = 0.25
+"""Reach of a strike onto the torso-and-head capsule axis: torso half-width (about 0.18 m)
+plus a fist or foot (about 0.05 m) plus slack, metres."""
 CATCH_DISTANCE = 0.15
 """A chaser's hand within this distance of the runaway's torso axis catches it, metres."""
 CATCH_DAMAGE = 10.0
@@ -654,6 +655,66 @@ class Searcher:
             out[k] = v
             best = max(best, v)
         return exp, out
+
+
+    def tree(self, state: State, depth: int, path: float = 0.0):
+        """The whole searched tree: a leaf is its value, a node ``(maximising, children, value)``."""
+        if depth == 0 or is_terminal(self.ctx, state):
+            return path
+        chooser = next_chooser(self.ctx, state, self.root)
+        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
+        maximising = self._maximising(chooser)
+        values = path + exp.value
+        if depth == 1:
+            children = [float(v) for v in values]
+        else:
+            children = [self.tree(child(self.ctx, state, exp, k), depth - 1, float(values[k]))
+                        for k in range(len(exp.candidates))]
+        scores = [c if isinstance(c, float) else c[2] for c in children]
+        return (maximising, children, max(scores) if maximising else min(scores))
+
+
+def tree_value(node) -> float:
+    """Min-max value of a node of :meth:`Searcher.tree`."""
+    return node if isinstance(node, float) else node[2]
+
+
+def _prove_at_least(node, v: float) -> float:
+    if isinstance(node, float):
+        return 1.0 if node >= v else math.inf
+    maximising, children, _ = node
+    if maximising:
+        return min(_prove_at_least(c, v) for c in children)
+    return sum(_prove_at_least(c, v) for c in children)
+
+
+def _prove_at_most(node, v: float) -> float:
+    if isinstance(node, float):
+        return 1.0 if node <= v else math.inf
+    maximising, children, _ = node
+    if maximising:
+        return sum(_prove_at_most(c, v) for c in children)
+    return min(_prove_at_most(c, v) for c in children)
+
+
+def critical_leaves(node) -> float:
+    """Fewest leaves any alpha-beta order must visit to prove ``node``'s exact value.
+
+    Computed from the true values (Knuth and Moore's minimal tree): at a max node one child
+    proven exactly at the node's value and every other child proven at most that value; at a
+    min node symmetrically; a leaf costs one.
+    """
+    if isinstance(node, float):
+        return 1.0
+    maximising, children, v = node
+    bound = _prove_at_most if maximising else _prove_at_least
+    others = [bound(c, v) for c in children]
+    total = sum(others)
+    best = math.inf
+    for i, c in enumerate(children):
+        if tree_value(c) == v:
+            best = min(best, critical_leaves(c) + total - others[i])
+    return best
 
 
 def _any_children(ctx: Context, exp: Expansion) -> bool:

@@ -1,0 +1,155 @@
+"""solve_bout: symmetry, determinism, reactions, bad input, synthesis and summaries."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import plan_fixtures as pf
+from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
+from usdfight.motion.skeleton import fk
+from usdfight.plan import solve_bout
+from usdfight.plan.bout import select
+from usdfight.plan.synthesis import plant_support_feet
+
+
+@pytest.fixture(scope="module")
+def libraries():
+    return {"boxer": pf.library()}
+
+
+@pytest.fixture(scope="module")
+def bout(libraries):
+    a, b = pf.facing_pair(1.3, depth_a=3, depth_b=2)
+    return solve_bout([a, b], libraries, 240, 30.0, seed=7)
+
+
+def test_motions_cover_every_frame_and_events_are_sorted(bout):
+    assert [m.fighter for m in bout.motions] == ["/Shot/A", "/Shot/B"]
+    for motion in bout.motions:
+        assert motion.lrot.shape == (240, 13, 4) and motion.lpos.shape == (240, 13, 3)
+        assert np.allclose(np.linalg.norm(motion.lrot, axis=-1), 1.0)
+        assert motion.launches[0].frame == 0
+    keys = [(e.time, e.actor, e.kind) for e in bout.events]
+    assert keys == sorted(keys)
+    assert {"launch", "hit"} <= {e.kind for e in bout.events}
+    assert bout.stats["decisions"] > 0 and 0 < bout.stats["share_pruned"] < 1
+
+
+def test_every_hit_is_followed_by_a_forced_reaction_of_the_struck_fighter(bout):
+    for hit in (e for e in bout.events if e.kind == "hit"):
+        motion = next(m for m in bout.motions if m.fighter == hit.target)
+        frame = int(round(hit.time * bout.fps))
+        forced = [launch for launch in motion.launches if launch.forced and launch.frame == frame]
+        assert forced, f"no reaction at frame {frame}"
+
+
+def test_the_root_is_carried_without_jumps_across_action_boundaries(bout):
+    for motion in bout.motions:
+        steps = np.linalg.norm(np.diff(motion.lpos[:, 0, [0, 2]], axis=0), axis=-1)
+        assert steps.max() < 0.08
+
+
+def test_summary_counts_match_the_events(bout):
+    a, b = bout.motions
+    hits_by_a = [e for e in bout.events if e.kind == "hit" and e.actor == a.fighter]
+    assert a.summary["attacks_landed"] == len(hits_by_a)
+    assert a.summary["damage_given"] == pytest.approx(sum(e.damage for e in hits_by_a))
+    assert a.summary["damage_given"] == pytest.approx(b.summary["damage_taken"])
+    assert sum(a.summary["actions_by_kind"].values()) == len(a.launches)
+    assert 0.3 < a.summary["median_distance_m"] < 3.0
+
+
+def test_same_inputs_and_seed_give_identical_arrays(libraries):
+    a, b = pf.facing_pair(1.2, temperature=0.3)
+    first = solve_bout([a, b], libraries, 150, 30.0, seed=3)
+    second = solve_bout([a, b], libraries, 150, 30.0, seed=3)
+    for m1, m2 in zip(first.motions, second.motions):
+        assert m1.lrot.tobytes() == m2.lrot.tobytes() and m1.lpos.tobytes() == m2.lpos.tobytes()
+    assert first.events == second.events
+
+
+def test_a_mirrored_start_gives_the_mirrored_fight(libraries):
+    a, b = pf.facing_pair(1.1, depth_a=3, depth_b=2)
+    swapped_a = dataclasses.replace(a, position=b.position, heading=b.heading, style=b.style)
+    swapped_b = dataclasses.replace(b, position=a.position, heading=a.heading, style=a.style)
+    first = solve_bout([a, b], libraries, 180, 30.0, seed=1)
+    second = solve_bout([swapped_a, swapped_b], libraries, 180, 30.0, seed=1)
+    np.testing.assert_allclose(first.motions[0].lpos, second.motions[1].lpos, atol=1e-9)
+    np.testing.assert_allclose(first.motions[1].lrot, second.motions[0].lrot, atol=1e-9)
+    swap = {"/Shot/A": "/Shot/B", "/Shot/B": "/Shot/A", "": ""}
+    mirrored = sorted((e.time, e.kind, swap[e.actor], swap[e.target], e.action)
+                      for e in second.events)
+    assert sorted((e.time, e.kind, e.actor, e.target, e.action) for e in first.events) == mirrored
+
+
+def test_reactions_come_from_the_reaction_library_when_the_own_has_none():
+    libraries = {"noreact": pf.library("noreact", with_reactions=False), "react": pf.library()}
+    a, b = pf.facing_pair(1.0, library="noreact", reaction_library="react")
+    result = solve_bout([a, b], libraries, 240, 30.0, seed=2)
+    reaction_launches = [launch for m in result.motions for launch in m.launches if launch.forced]
+    assert reaction_launches and all(launch.library == "react" for launch in reaction_launches)
+
+
+def test_without_any_reactions_the_error_names_the_fighter():
+    libraries = {"noreact": pf.library("noreact", with_reactions=False)}
+    a, b = pf.facing_pair(1.0, library="noreact")
+    with pytest.raises(EmptyLibrary, match="/Shot/A"):
+        solve_bout([a, b], libraries, 60, 30.0, seed=0)
+
+
+@pytest.mark.parametrize("depth, error", [(0, BadInput), (40, SearchTooLarge)])
+def test_absurd_depths_are_refused_naming_the_fighter(libraries, depth, error):
+    a, b = pf.facing_pair(1.0)
+    b = dataclasses.replace(b, style=dataclasses.replace(b.style, depth=depth))
+    with pytest.raises(error, match="/Shot/B"):
+        solve_bout([a, b], libraries, 60, 30.0, seed=0)
+
+
+def test_empty_frame_range_and_overlapping_starts_are_refused(libraries):
+    a, b = pf.facing_pair(1.0)
+    with pytest.raises(BadInput, match="empty"):
+        solve_bout([a, b], libraries, 0, 30.0, seed=0)
+    with pytest.raises(BadInput, match="overlapping"):
+        solve_bout([a, dataclasses.replace(b, position=(a.position[0] + 0.1, 0.0))], libraries,
+                   30, 30.0, seed=0)
+
+
+def test_temperature_zero_picks_the_best_and_ties_go_to_the_lowest_action():
+    rng = np.random.default_rng(0)
+    assert select(np.array([1.0, 3.0, 3.0]), np.array([5, 9, 2]), 0.0, rng) == 2
+    picks = {select(np.array([1.0, 1.2, 0.9]), np.array([0, 1, 2]), 0.3,
+                    np.random.default_rng(s)) for s in range(40)}
+    assert len(picks) > 1
+
+
+def test_planting_keeps_a_sliding_support_foot_in_place():
+    library = pf.library()
+    skeleton = library.skeleton
+    frames = 40
+    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (frames, skeleton.joint_count, 1))
+    lpos = np.tile(skeleton.offsets, (frames, 1, 1))
+    lpos[:, 0, 2] = np.linspace(0.0, 0.1, frames)  # the whole body glides 10 cm
+    planted = plant_support_feet(lrot, lpos, skeleton, library, 30.0)
+    foot = fk(lrot, planted, skeleton.parents)[1][:, library.joints.left_foot]
+    assert np.ptp(foot[:, 2]) < 0.01
+
+
+def test_two_chasers_and_a_runaway_share_one_tree_and_a_catch_ends_the_chase():
+    runner = pf.library("runner")
+    runner.actions[:] = [a for a in runner.actions if a.kind != "attack"]
+    libraries = {"runner": runner}
+    chaser = dict(library="runner", r_d=0.1, wd_minus=0.0, depth=2)
+    runaway = dict(library="runner", r_d=3.0, wd_plus_short=0.0, wd_plus_long=0.0, depth=2)
+    fighters = [pf.fighter("/Shot/C1", (-0.6, 0.0), np.pi / 2, team="chasers", **chaser),
+                pf.fighter("/Shot/C2", (0.0, -0.6), 0.0, team="chasers", **chaser),
+                pf.fighter("/Shot/R", (0.0, 0.0), 0.0, team="runaway", **runaway)]
+    result = solve_bout(fighters, libraries, 300, 30.0, seed=0)
+    caught = [e for e in result.events if e.kind == "caught"]
+    assert len(caught) <= 1
+    if caught:
+        assert caught[0].target == "/Shot/R"
+        assert max(launch.frame for m in result.motions for launch in m.launches) <= \
+            int(round(caught[0].time * 30.0)) + 1

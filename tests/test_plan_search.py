@@ -1,0 +1,155 @@
+"""The temporal-expansion search: alpha-beta against plain min-max, pruning, the critical tree."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import plan_fixtures as pf
+from usdfight.plan.bout import make_context
+from usdfight.plan.search import (Avatar, Searcher, State, best_index, child, critical_leaves,
+                                  expand, next_chooser, tree_value)
+
+
+@pytest.fixture(scope="module")
+def context():
+    library = pf.library()
+    a, b = pf.facing_pair(1.0)
+    return make_context([a, b], {"boxer": library}, 600, 30.0)
+
+
+def random_state(ctx, rng) -> State:
+    """Two avatars at a random distance and facing, in random actions, one maybe attacking."""
+    avatars = []
+    distance = rng.uniform(0.5, 2.2)
+    centre = rng.uniform(-1, 1, size=2)
+    axis = rng.uniform(-np.pi, np.pi)
+    for side in (-1, 1):
+        table = ctx.tables[0]
+        action = int(rng.integers(0, 11))
+        x = centre[0] + side * 0.5 * distance * np.sin(axis)
+        z = centre[1] + side * 0.5 * distance * np.cos(axis)
+        heading = axis + (np.pi if side > 0 else 0.0) + rng.uniform(-0.4, 0.4)
+        elapsed = float(rng.uniform(0.0, table.duration[action]))
+        end = round(rng.uniform(0.05, 0.5), 2) if rng.random() < 0.8 else 0.2
+        start = end - table.duration[action]
+        hit = math.inf
+        if table.kind[action] == 0 and start + table.hit_time[action] > 0.0:
+            hit = start + table.hit_time[action]
+        avatars.append(Avatar(x, z, heading, action, start, end, hit=hit,
+                              target=1 if side < 0 else 0))
+        del elapsed
+    return State(tuple(avatars), ((), ()))
+
+
+def test_alphabeta_matches_plain_minimax_on_200_random_positions(context):
+    rng = np.random.default_rng(5)
+    differences = 0
+    for trial in range(200):
+        state = random_state(context, rng)
+        depth = 2 + trial % 2
+        root = next_chooser(context, state, 0)
+        plain = Searcher(context, root)
+        exp_plain, values_plain = plain.root_values(state, depth, exact=False, use_alphabeta=False)
+        fast = Searcher(context, root)
+        exp_fast, values_fast = fast.root_values(state, depth, exact=False)
+        choice_plain = best_index(exp_plain, values_plain)
+        choice_fast = best_index(exp_fast, values_fast)
+        assert exp_plain.candidates[choice_plain] == exp_fast.candidates[choice_fast]
+        assert values_plain.max() == values_fast.max()
+        assert fast.stats.leaves <= plain.stats.leaves
+        differences += fast.stats.leaves < plain.stats.leaves
+    assert differences > 100
+
+
+def test_exact_root_values_equal_minimax_for_every_choice(context):
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        state = random_state(context, rng)
+        root = next_chooser(context, state, 0)
+        _, plain = Searcher(context, root).root_values(state, 3, exact=True, use_alphabeta=False)
+        _, exact = Searcher(context, root).root_values(state, 3, exact=True)
+        assert np.array_equal(plain, exact)
+
+
+def test_alphabeta_leaves_never_below_the_critical_tree(context):
+    rng = np.random.default_rng(3)
+    for _ in range(15):
+        state = random_state(context, rng)
+        root = next_chooser(context, state, 0)
+        searcher = Searcher(context, root)
+        value = searcher.alphabeta(state, 3, -math.inf, math.inf)
+        whole = Searcher(context, root).tree(state, 3)
+        assert value == tree_value(whole)
+        assert critical_leaves(whole) <= searcher.stats.leaves
+
+
+def test_attacks_out_of_reach_and_idle_defenses_are_pruned(context):
+    far = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                 Avatar(0.0, 3.0, np.pi, 0, -0.3, 0.2, target=0)), ((), ()))
+    exp = expand(context, far, 0, 0)
+    kinds = context.tables[0].kind[exp.candidates]
+    assert not np.isin(kinds, [0, 1]).any()
+    assert len(exp.candidates) < len(context.tables[0].successors[0])
+
+
+def test_pruned_choices_are_kept_when_nothing_else_is_possible(context):
+    table = context.tables[0]
+    attacks_only = np.flatnonzero(table.kind == 0)
+    narrow = dataclasses.replace(table, successors=[attacks_only] * table.size)
+    ctx = dataclasses.replace(context, tables=[narrow, context.tables[1]])
+    far = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                 Avatar(0.0, 3.0, np.pi, 0, -0.3, 0.2, target=0)), ((), ()))
+    exp = expand(ctx, far, 0, 0)
+    assert sorted(exp.candidates) == sorted(attacks_only)
+
+
+def test_hit_interrupts_the_struck_action_and_forces_one_reaction(context):
+    table = context.tables[0]
+    straight = int(np.flatnonzero(np.array([a.label for a in table.actions]) == "straight")[0])
+    # B stands 0.75 m in front of A in a long guard; A throws the straight.
+    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                   Avatar(0.0, 0.75, np.pi, 1, -0.1, 0.4, target=0)), ((), ()))
+    exp = expand(context, state, 0, 0, candidates=np.array([straight]))
+    assert exp.own_resolved[0] and exp.own_lands[0]
+    events: list = []
+    after = child(context, state, exp, 0, events)
+    struck = after.avatars[1]
+    assert struck.end == pytest.approx(table.hit_time[straight])
+    assert context.tables[1].kind[struck.forced] == 3
+    assert [e[1] for e in events] == ["launch", "hit"]
+    nxt = next_chooser(context, after, 0)
+    assert nxt == 1
+    assert list(expand(context, after, 1, 0).candidates) == [struck.forced]
+
+
+def test_defense_launched_inside_its_window_blocks_the_attack(context):
+    table = context.tables[0]
+    labels = np.array([a.label for a in table.actions])
+    straight = int(np.flatnonzero(labels == "straight")[0])
+    block = int(np.flatnonzero(labels == "block")[0])
+    # B launched the straight 0.05 s ago; A, 0.75 m away, chooses now.
+    attacker = Avatar(0.0, 0.75, np.pi, straight, -0.05, table.duration[straight] - 0.05,
+                      hit=table.hit_time[straight] - 0.05, target=0)
+    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1), attacker), ((), ()))
+    exp = expand(context, state, 0, 0)
+    assert block in exp.candidates
+    k = int(np.flatnonzero(exp.candidates == block)[0])
+    incoming = exp.incoming[0]
+    assert incoming[2][k] and not incoming[3][k] and incoming[5][k] == 1.0
+    guard = int(np.flatnonzero(exp.candidates == 0)[0])
+    assert incoming[3][guard]
+    assert exp.value[k] > exp.value[guard]
+    events: list = []
+    child(context, state, exp, k, events)
+    assert [e[1] for e in events] == ["launch", "block"]
+
+
+def test_simultaneous_ends_let_the_root_choose_first(context):
+    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                   Avatar(0.0, 1.0, np.pi, 0, -0.5, 0.0, target=0)), ((), ()))
+    assert next_chooser(context, state, 0) == 0
+    assert next_chooser(context, state, 1) == 1
