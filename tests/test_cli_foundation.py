@@ -127,3 +127,10 @@ def test_missing_stage_argument_is_a_usage_error(usdfight):
     code, _, err = usdfight("validate")
     assert code == 2
     _assert_one_line_error(err, "STAGE")
+
+
+def test_usd_composition_warnings_become_problems_not_terminal_noise(usdfight):
+    code, out, err = usdfight("validate", str(DATA / "validate_missing_sublayer.usda"))
+    assert code == 1
+    assert "validate_missing_sublayer_not_here.usda" in out
+    assert "Warning:" not in err and "Warning:" not in out

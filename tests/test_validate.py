@@ -34,6 +34,8 @@ CRAFTED = {
     "validate_missing_units.usda": ("missingUnits", "/", "metersPerUnit"),
     "validate_usd_validation_error.usda": ("usdValidation:MissingDefaultPrim", "/",
                                            "defaultPrim"),
+    "validate_missing_sublayer.usda": ("usdValidation:CompositionError", "/",
+                                       "validate_missing_sublayer_not_here.usda"),
 }
 
 

@@ -2,15 +2,20 @@
 
 :func:`open_stage` turns a missing, unreadable or garbage file into a one-line
 :class:`~usdfight.errors.UnreadableFile` (USD's Tf error text condensed, no traceback) and
-checks the usdFight schemas are registered first. The other helpers read stage units, find
+checks the usdFight schemas are registered first; USD's composition warnings go to the
+debug log, not the terminal (:func:`quiet_usd_diagnostics`). The other helpers read stage units, find
 prims by schema and follow relationships, so readers elsewhere in :mod:`usdfight.usd` need
 not repeat them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from pxr import Sdf, Tf, Usd, UsdGeom
@@ -37,6 +42,32 @@ def tf_message(error: BaseException) -> str:
     return lines[-1] if lines else type(error).__name__
 
 
+@contextlib.contextmanager
+def quiet_usd_diagnostics() -> Iterator[list[str]]:
+    """Capture what USD prints to stderr (Tf warnings) into a list instead of the terminal.
+
+    USD's C++ diagnostics bypass Python's ``sys.stderr``, so the process-level stderr file
+    descriptor is redirected to a temporary file while the block runs; the captured lines
+    are appended to the yielded list and logged at debug level (``--debug`` shows them).
+    """
+    captured: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.extend(line for line in sink.read().decode("utf-8", "replace").splitlines()
+                            if line.strip())
+            for line in captured:
+                log.debug("usd: %s", line)
+
+
 def open_stage(path: str | os.PathLike, load_payloads: bool = True,
                check_schemas: bool = True) -> Usd.Stage:
     """Open the composed stage at ``path`` (schemas checked first unless ``check_schemas``
@@ -57,7 +88,8 @@ def open_stage(path: str | os.PathLike, load_payloads: bool = True,
         raise UnreadableFile(f"{path}: not readable (check its permissions)")
     load = Usd.Stage.LoadAll if load_payloads else Usd.Stage.LoadNone
     try:
-        stage = Usd.Stage.Open(str(path), load)
+        with quiet_usd_diagnostics():
+            stage = Usd.Stage.Open(str(path), load)
     except Tf.ErrorException as exc:
         raise UnreadableFile(f"{path}: not a readable USD stage ({tf_message(exc)}); "
                              "check the file is USD and not truncated") from None

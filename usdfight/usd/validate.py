@@ -19,7 +19,12 @@ from pxr import Sdf, Usd, UsdSkel, UsdValidation
 
 from usdfight.records import ALL_LABELS, ATTACK_LABELS, DEFENSE_LABELS, LABELS_BY_KIND
 from usdfight.usd.schemas import API_SCHEMAS, TYPED_SCHEMAS, registration_problem
-from usdfight.usd.stage import missing_unit_metadata, open_stage, relationship_targets
+from usdfight.usd.stage import (
+    missing_unit_metadata,
+    open_stage,
+    quiet_usd_diagnostics,
+    relationship_targets,
+)
 from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
 log = logging.getLogger(__name__)
@@ -62,7 +67,8 @@ class Problem:
 def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
     """Every error (not warning) ``pxr.UsdValidation``'s registered validators find on ``stage``."""
     validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
-    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    with quiet_usd_diagnostics():
+        errors = UsdValidation.ValidationContext(validators).Validate(stage)
     problems = []
     for error in errors:
         if error.GetType() != UsdValidation.ValidationErrorType.Error:
