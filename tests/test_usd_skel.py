@@ -192,3 +192,20 @@ def test_animation_authored_with_its_placement_composes_to_the_given_world_motio
     back = read_animation(path)
     np.testing.assert_allclose(back.global_transforms()[1], clip.global_transforms()[1],
                                atol=TOLERANCE_M)
+
+
+def test_a_take_referenced_into_a_z_up_centimetre_shot_reads_in_its_own_units(tmp_path):
+    clip = tiny_clip(frames=10)
+    write_take(tmp_path / "take.usdc", clip)  # metres, Y up, 30 fps
+    stage = Usd.Stage.CreateNew(str(tmp_path / "shot.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetTimeCodesPerSecond(24.0)
+    holder = stage.DefinePrim("/Shot/Take")
+    holder.GetReferences().AddReference("./take.usdc")
+    stage.GetRootLayer().Save()
+    back = read_animation(tmp_path / "shot.usda", "/Shot/Take/Animation")
+    assert back.frame_count == 10
+    assert back.fps == pytest.approx(30.0)
+    np.testing.assert_allclose(back.global_transforms()[1], clip.global_transforms()[1],
+                               atol=TOLERANCE_M)

@@ -93,6 +93,20 @@ def stage_to_core(lrot: np.ndarray, lpos: np.ndarray, parents: np.ndarray, up_ax
     return _rigid_to_roots(lrot, lpos, parents, down, metres_per_unit, np.zeros(3))
 
 
+def place_in_core(lrot: np.ndarray, lpos: np.ndarray, parents: np.ndarray,
+                  placement: Gf.Matrix4d | np.ndarray | None, up_axis: str = "Y",
+                  metres_per_unit: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Core local transforms ``(..., J, 4)``/``(..., J, 3)`` moved by ``placement``, a
+    row-vector local-to-world matrix in the units and up axis of the stage that holds it."""
+    _check_units(metres_per_unit)
+    rotation, scale, translation = _factor_placement(placement)
+    up = up_axis_rotation(up_axis)
+    down = up * np.array([-1.0, -1.0, -1.0, 1.0])
+    core_rotation = quat_mul(down, quat_mul(rotation, up))
+    core_translation = quat_apply(down, translation) * metres_per_unit
+    return _rigid_to_roots(lrot, lpos, parents, core_rotation, scale, core_translation)
+
+
 def author_skeleton(stage: Usd.Stage, path: str, skeleton: Skeleton, up_axis: str = "Y",
                     metres_per_unit: float = 1.0,
                     rest_lrot: np.ndarray | None = None) -> UsdSkel.Skeleton:
@@ -188,12 +202,15 @@ def read_animation(path: str | os.PathLike, prim_path: str | None = None) -> Cli
     times = _sample_times(UsdSkel.Animation(animation_prim))
     stage_lrot, stage_lpos = _animation_arrays(path, UsdSkel.Animation(animation_prim), tokens,
                                                rest_rot, rest_pos, times)
-    up_axis = str(UsdGeom.GetStageUpAxis(stage))
-    metres_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
+    up_axis, metres_per_unit = authored_units(UsdSkel.Animation(animation_prim)
+                                              .GetRotationsAttr())
     first = Usd.TimeCode(times[0]) if times else Usd.TimeCode.Default()
     placement = UsdGeom.Xformable(skeleton_prim).ComputeLocalToWorldTransform(first)
     lrot, lpos = stage_to_core(stage_lrot, stage_lpos, skeleton.parents, up_axis,
-                               metres_per_unit, placement)
+                               metres_per_unit)
+    lrot, lpos = place_in_core(lrot, lpos, skeleton.parents, placement,
+                               str(UsdGeom.GetStageUpAxis(stage)),
+                               float(UsdGeom.GetStageMetersPerUnit(stage)))
     fps = float(stage.GetTimeCodesPerSecond())
     step = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
     start = float(times[0]) if times else float(stage.GetStartTimeCode())
@@ -247,6 +264,26 @@ def define_leaf(stage: Usd.Stage, path: str, type_name: str) -> Usd.Prim:
     spec.specifier = Sdf.SpecifierDef
     spec.typeName = type_name
     return stage.GetPrimAtPath(path)
+
+
+def authored_units(attribute: Usd.Attribute) -> tuple[str, float]:
+    """``(up_axis, metres_per_unit)`` of the layer holding ``attribute``'s strongest opinion.
+
+    A take or library referenced into a shot keeps its own units: references do not rescale
+    values, so data must be read in the units of the layer that authored it. Falls back to
+    the composed stage's metadata when that layer authors none.
+    """
+    stage = attribute.GetPrim().GetStage()
+    up_axis = str(UsdGeom.GetStageUpAxis(stage))
+    metres_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
+    stack = attribute.GetPropertyStack(Usd.TimeCode.Default()) if attribute else []
+    if stack:
+        root = stack[0].layer.pseudoRoot
+        if root.HasInfo(UsdGeom.Tokens.upAxis):
+            up_axis = str(root.GetInfo(UsdGeom.Tokens.upAxis))
+        if root.HasInfo(UsdGeom.Tokens.metersPerUnit):
+            metres_per_unit = float(root.GetInfo(UsdGeom.Tokens.metersPerUnit))
+    return up_axis, metres_per_unit
 
 
 def export_layer(layer: Sdf.Layer, path: str | os.PathLike) -> None:
@@ -366,7 +403,8 @@ def _find_skeleton(stage: Usd.Stage, path, animation_prim: Usd.Prim) -> Usd.Prim
 
 def _skeleton_from_prim(path, usd_skeleton: UsdSkel.Skeleton,
                         tokens: list[str]) -> tuple[Skeleton, np.ndarray, np.ndarray]:
-    """Core skeleton (offsets in metres, Y up) and the stage-space rest rotations and translations."""
+    """Core skeleton (offsets in metres, Y up, from the units of the layer authoring the rest
+    transforms) and the rest rotations and translations as authored."""
     prim_path = usd_skeleton.GetPath()
     topology = UsdSkel.Topology(Vt.TokenArray(tokens))
     valid, reason = topology.Validate()
@@ -389,9 +427,10 @@ def _skeleton_from_prim(path, usd_skeleton: UsdSkel.Skeleton,
         rest_rot, rest_pos = _decompose(local)
     leaves = [token.rsplit("/", 1)[-1] for token in tokens]
     names = leaves if len(set(leaves)) == len(leaves) else [t.replace("/", "_") for t in tokens]
-    stage = usd_skeleton.GetPrim().GetStage()
-    _, offsets = stage_to_core(rest_rot, rest_pos, parents, str(UsdGeom.GetStageUpAxis(stage)),
-                               float(UsdGeom.GetStageMetersPerUnit(stage)))
+    rest_attribute = usd_skeleton.GetRestTransformsAttr()
+    if rest is None or len(rest) != len(tokens):
+        rest_attribute = usd_skeleton.GetBindTransformsAttr()
+    _, offsets = stage_to_core(rest_rot, rest_pos, parents, *authored_units(rest_attribute))
     return Skeleton(tuple(names), parents, offsets), rest_rot, rest_pos
 
 
