@@ -70,17 +70,22 @@ class Style:
     """How far below the energetic guard the hands sit, metres."""
     hold: tuple[float, float]
     """Range of the guard hold between actions, seconds."""
+    footwork: float
+    """Period of the light alternating hops kept up during attacks and defenses, seconds
+    (0: the feet stay planted)."""
+    retract: float
+    """Duration of a punch's retraction over its extension."""
     weights: dict
     """Relative frequency of each action maker name."""
 
 
 STYLES = {
-    "energetic": Style("energetic", 1.0, 1.0, 0.90, 0.0, (0.10, 0.30), {
-        "jab": 9, "straight": 7, "hook": 6, "uppercut": 4, "front_kick": 2, "round_kick": 2,
-        "parry": 3, "block": 2, "duck": 2, "sway": 1.5, "slip": 2.5,
-        "step": 7, "turn": 1.2, "bounce": 6,
+    "energetic": Style("energetic", 1.0, 1.0, 0.90, 0.0, (0.08, 0.22), 0.30, 1.6, {
+        "jab": 14, "straight": 11, "hook": 8, "uppercut": 5, "front_kick": 2, "round_kick": 2,
+        "parry": 2, "block": 1.5, "duck": 1.5, "sway": 1, "slip": 2,
+        "step": 5, "turn": 1, "bounce": 3,
         "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}),
-    "tired": Style("tired", 0.75, 1.45, 0.93, 0.12, (0.45, 1.30), {
+    "tired": Style("tired", 0.70, 1.45, 0.93, 0.12, (0.45, 1.30), 0.0, 2.0, {
         "jab": 9, "straight": 7, "hook": 5, "uppercut": 3,
         "parry": 3, "block": 3, "duck": 1.5, "sway": 1.5, "slip": 2,
         "step": 6, "turn": 1.2, "bounce": 1,
@@ -177,7 +182,7 @@ class _Author:
         delta = target - self.guard[hand]
         out = duration_for_peak_speed(float(np.linalg.norm(delta)), self.speed(base_speed))
         hold = self.uniform(0.02, 0.05)
-        back = out * self.vary(1.9, 0.1) * self.style.tempo
+        back = out * self.vary(self.style.retract, 0.1) * self.style.tempo
         act = Act(0.0, [])
         end = act.go_and_back(HAND[hand], delta, 0.0, out, hold, back)
         twist = (-0.12 if hand == LEFT else 0.45) * self.vary(1.0, 0.15)
@@ -214,7 +219,7 @@ class _Author:
         hit = wind * 0.5 + 0.85 * out
         hold = self.uniform(0.02, 0.05)
         back_start = wind * 0.5 + out + hold
-        back = out * self.vary(2.2, 0.1) * self.style.tempo
+        back = out * self.vary(self.style.retract * 1.15, 0.1) * self.style.tempo
         act.moves.append((HAND[hand], -(sweep + np.array([side * 0.10, 0.0, 0.06])),
                           back_start, back))
         act.go_and_back(ELBOW + hand, 0.9, 0.0, wind + out * 0.4, hold + out * 0.1, back)
@@ -247,7 +252,7 @@ class _Author:
         start = dip * 0.7
         act.moves.append((HAND[hand], drive, start, out))
         hold = self.uniform(0.02, 0.05)
-        back = out * self.vary(2.0, 0.1) * self.style.tempo
+        back = out * self.vary(self.style.retract * 1.05, 0.1) * self.style.tempo
         act.moves.append((HAND[hand], -(drive + dip_delta), start + out + hold, back))
         twist = -side * 0.3 * self.vary(1.0, 0.12)
         act.go_and_back(CHEST, [twist, -0.08, 0.0], start, out, hold, back)
@@ -462,7 +467,7 @@ class _Author:
         foot = int(self.rng.integers(0, 2))
         for k in range(hops):
             start = k * period
-            lift = self.uniform(0.03, 0.06)
+            lift = self.uniform(0.06, 0.09)
             act.feet.append(FootMove((foot + k) % 2, start, period * 0.8,
                                      self.rng.normal(0.0, 0.015, 2), lift=lift))
             act.go_and_back(HIP, [0.0, 0.025, 0.0], start, period * 0.4, 0.0, period * 0.4)
@@ -539,6 +544,19 @@ class _Author:
                       Label(act.duration, "reaction", "getUp", effector="Hips")]
         return act
 
+    def add_footwork(self, act: Act) -> None:
+        """Light alternating hops in place under an attack or defense (energetic boxers)."""
+        period = self.style.footwork
+        if period <= 0 or act.feet or act.kick_foot >= 0:
+            return
+        hops = max(1, int(round(act.duration / period)))
+        pace = act.duration / hops
+        foot = int(self.rng.integers(0, 2))
+        for k in range(hops):
+            act.feet.append(FootMove((foot + k) % 2, k * pace, pace * 0.8,
+                                     self.rng.normal(0.0, 0.012, 2),
+                                     lift=self.uniform(0.08, 0.11)))
+
     def make(self, name: str) -> Act:
         maker = {"jab": self.jab, "straight": self.straight, "hook": self.hook,
                  "uppercut": self.uppercut, "front_kick": self.front_kick,
@@ -547,7 +565,10 @@ class _Author:
                  "turn": self.turn, "bounce": self.bounce, "head_snap": self.head_snap,
                  "body_hit": self.body_hit, "stagger": self.stagger,
                  "knockdown": self.knockdown}[name]
-        return maker()
+        act = maker()
+        if act.labels[0].kind in ("attack", "defense"):
+            self.add_footwork(act)
+        return act
 
 
 def _coverage_order(style: Style, rng: np.random.Generator) -> list[str]:
