@@ -1,0 +1,257 @@
+"""The per-frame particle loop of :mod:`usdfight.physics.solver`, compiled with numba when present.
+
+Constraint relaxation is Gauss-Seidel (each constraint sees its predecessors' corrections),
+which is what makes a handful of passes converge, and is inherently sequential: numpy would
+pay its per-call overhead on every one of a frame's few hundred tiny constraints, so this
+loop is written once as plain Python over arrays and compiled by numba (``cache=True``).
+Without numba the same code runs as Python, identically but far slower.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+except ImportError:  # numba is optional: the same code runs uncompiled
+    def njit(*_args, **_kwargs):
+        """Stand-in for :func:`numba.njit` that returns the function unchanged."""
+        def wrap(function):
+            return function
+        return wrap
+
+HAVE_NUMBA = njit.__module__.startswith("numba")
+
+
+@njit(cache=True)
+def _closest_params(p0, p1, q0, q1):
+    """Closest-point parameters (s, t) of segments p0-p1 and q0-q1 (Ericson 5.1.9)."""
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
+    eps = 1e-12
+    if a <= eps and e <= eps:
+        return 0.0, 0.0
+    if a <= eps:
+        return 0.0, min(max(f / e, 0.0), 1.0)
+    c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
+    if e <= eps:
+        return min(max(-c / a, 0.0), 1.0), 0.0
+    b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
+    denom = a * e - b * b
+    s = 0.0
+    if denom > eps * a * e:
+        s = min(max((b * f - c * e) / denom, 0.0), 1.0)
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t = 1.0
+        s = min(max((b - c) / a, 0.0), 1.0)
+    return s, t
+
+
+@njit(cache=True)
+def _hold_apex(x, inv_mass, group, height):
+    """Move joint ``group[0]`` and its children ``group[1:4]`` to restore its plane height."""
+    h, c1, c2, c3 = group[0], group[1], group[2], group[3]
+    u = x[c2] - x[c1]
+    v = x[c3] - x[c1]
+    n = np.cross(u, v)
+    norm = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    if norm < 1e-12:
+        return
+    n /= norm
+    current = (x[h, 0] - x[c1, 0]) * n[0] + (x[h, 1] - x[c1, 1]) * n[1] + (x[h, 2] - x[c1, 2]) * n[2]
+    children = (inv_mass[c1] + inv_mass[c2] + inv_mass[c3]) / 3.0
+    total = inv_mass[h] + children
+    if total <= 0.0:
+        return
+    change = height - current
+    for c in range(3):
+        x[h, c] += change * n[c] * inv_mass[h] / total
+        shift = change * n[c] * children / total
+        x[c1, c] -= shift
+        x[c2, c] -= shift
+        x[c3, c] -= shift
+
+
+@njit(cache=True)
+def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
+           seg_radius, pair_i, pair_j, floor, pinned, pin_at, pin_group, pin_shift,
+           apex, apex_height, iterations):
+    """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
+
+    Pinned particles do not move for bones, but an opponent's capsule may shove them: the
+    shove is added to ``pin_shift`` ``(G, 3)`` of the particle's ``pin_group`` (its foot), so
+    the whole pinned foot follows it (a foot pushed slides). Each row of ``apex`` ``(A, 4)``
+    is a joint and three of its children: distances alone let the joint pop through its
+    children's plane (a mirror image), so its signed height over that plane is held at
+    ``apex_height`` ``(A,)`` metres.
+    """
+    count = x.shape[0]
+    bone_inv_mass = np.where(pinned, 0.0, inv_mass)
+    for p in range(count):
+        if pinned[p]:
+            for c in range(3):
+                x[p, c] = pin_at[p, c] + pin_shift[pin_group[p], c]
+    a0 = np.empty(3)
+    a1 = np.empty(3)
+    b0 = np.empty(3)
+    b1 = np.empty(3)
+    for _ in range(iterations):
+        for e in range(edge_i.shape[0]):
+            i = edge_i[e]
+            j = edge_j[e]
+            wsum = bone_inv_mass[i] + bone_inv_mass[j]
+            if wsum <= 0.0:
+                continue
+            dx = x[j, 0] - x[i, 0]
+            dy = x[j, 1] - x[i, 1]
+            dz = x[j, 2] - x[i, 2]
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if length < 1e-9:
+                continue
+            k = (length - edge_length[e]) / (length * wsum)
+            wi = bone_inv_mass[i] * k
+            wj = bone_inv_mass[j] * k
+            x[i, 0] += wi * dx
+            x[i, 1] += wi * dy
+            x[i, 2] += wi * dz
+            x[j, 0] -= wj * dx
+            x[j, 1] -= wj * dy
+            x[j, 2] -= wj * dz
+        for g in range(apex.shape[0]):
+            _hold_apex(x, bone_inv_mass, apex[g], apex_height[g])
+        for q in range(pair_i.shape[0]):
+            si = pair_i[q]
+            sj = pair_j[q]
+            ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
+            for c in range(3):
+                along = x[ib, c] - x[ia, c]
+                a0[c] = x[ia, c] + seg_ta[si] * along
+                a1[c] = x[ia, c] + seg_tb[si] * along
+                along = x[jb, c] - x[ja, c]
+                b0[c] = x[ja, c] + seg_ta[sj] * along
+                b1[c] = x[ja, c] + seg_tb[sj] * along
+            s, t = _closest_params(a0, a1, b0, b1)
+            nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
+            ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
+            nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
+            distance = math.sqrt(nx * nx + ny * ny + nz * nz)
+            depth = seg_radius[si] + seg_radius[sj] - distance
+            if depth <= 0.0 or distance < 1e-9:
+                continue
+            nx /= distance
+            ny /= distance
+            nz /= distance
+            # Line parameters of the contact points on joint_a -> joint_b (spheres: 0).
+            u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
+            v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
+            gia, gib = 1.0 - u, u
+            gja, gjb = 1.0 - v, v
+            if ia == ib:
+                gia, gib = 1.0, 0.0
+            if ja == jb:
+                gja, gjb = 1.0, 0.0
+            denom = (inv_mass[ia] * gia * gia + inv_mass[ib] * gib * gib
+                     + inv_mass[ja] * gja * gja + inv_mass[jb] * gjb * gjb)
+            if denom <= 0.0:
+                continue
+            lam = depth / denom
+            for p, g, sign in ((ia, gia, 1.0), (ib, gib, 1.0), (ja, gja, -1.0), (jb, gjb, -1.0)):
+                w = sign * lam * inv_mass[p] * g
+                x[p, 0] += w * nx
+                x[p, 1] += w * ny
+                x[p, 2] += w * nz
+                if pinned[p]:
+                    pin_shift[pin_group[p], 0] += w * nx
+                    pin_shift[pin_group[p], 2] += w * nz
+        for p in range(count):
+            x[p, 1] = max(x[p, 1], floor[p])
+            if pinned[p]:
+                for c in range(3):
+                    x[p, c] = pin_at[p, c] + pin_shift[pin_group[p], c]
+
+
+@njit(cache=True)
+def _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, margin, out):
+    """Write into ``out`` the pairs whose bounding spheres are within ``margin``; their count."""
+    n = 0
+    segs = seg_a.shape[0]
+    centre = np.empty((segs, 3))
+    bound = np.empty(segs)
+    for s in range(segs):
+        half = 0.0
+        for c in range(3):
+            along = x[seg_b[s], c] - x[seg_a[s], c]
+            start = x[seg_a[s], c] + seg_ta[s] * along
+            end = x[seg_a[s], c] + seg_tb[s] * along
+            centre[s, c] = 0.5 * (start + end)
+            half += (end - start) ** 2
+        bound[s] = 0.5 * math.sqrt(half) + seg_radius[s]
+    for q in range(pair_i.shape[0]):
+        i = pair_i[q]
+        j = pair_j[q]
+        reach = bound[i] + bound[j] + margin
+        dx = centre[i, 0] - centre[j, 0]
+        dy = centre[i, 1] - centre[j, 1]
+        dz = centre[i, 2] - centre[j, 2]
+        if dx * dx + dy * dy + dz * dz < reach * reach:
+            out[n] = q
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
+               seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, pin_at, pin_group, apex,
+               apex_height, stiff, damp, impulse_frame, impulse, dt, iterations, margin):
+    """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
+
+    ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
+    ``impulse_frame`` ``(F,)`` the row of ``impulse`` ``(H, P, 3)`` (m/s) applied at each
+    frame or -1, ``pin_group`` ``(P,)`` the foot each particle belongs to (0 for none).
+    """
+    frames = plan.shape[0]
+    count = plan.shape[1]
+    out = np.empty_like(plan)
+    error = np.zeros((count, 3))
+    error_prev = np.zeros((count, 3))
+    x = np.empty((count, 3))
+    chosen = np.empty(pair_i.shape[0], dtype=np.int64)
+    pin_shift = np.zeros((pin_group.max() + 1, 3))
+    for k in range(frames):
+        for p in range(count):
+            if pinned[k, p] and (k == 0 or not pinned[k - 1, p]):
+                for c in range(3):
+                    pin_shift[pin_group[p], c] = 0.0
+        for p in range(count):
+            f = fighter_of_particle[p]
+            for c in range(3):
+                if k > 0:
+                    velocity = (error[p, c] - error_prev[p, c]) / dt
+                    if impulse_frame[k] >= 0:
+                        velocity += impulse[impulse_frame[k], p, c]
+                    velocity = (velocity - stiff[k, f] * error[p, c]) * damp[k, f]
+                    error_prev[p, c] = error[p, c]
+                    error[p, c] += dt * velocity
+                x[p, c] = plan[k, p, c] + error[p, c]
+        n = _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, margin,
+                        chosen)
+        _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
+               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], pinned[k],
+               pin_at[k], pin_group, pin_shift, apex, apex_height, iterations)
+        for p in range(count):
+            for c in range(3):
+                error[p, c] = x[p, c] - plan[k, p, c]
+                if k == 0:
+                    error_prev[p, c] = error[p, c]
+                out[k, p, c] = x[p, c]
+    return out

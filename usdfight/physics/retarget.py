@@ -1,0 +1,81 @@
+"""Simulated joint positions back to joint rotations, keeping each bone's planned twist.
+
+Joints are visited parents first. A joint with one bone below it turns by the shortest arc
+from that bone's planned world direction to the direction from its written position to the
+simulated child (a swing: the twist about the bone stays the plan's). A joint with several
+bones below it (the hips) turns by the rotation that best maps its planned bones onto the
+simulated ones (Kabsch). A joint with none keeps its planned local rotation. Aiming from
+the written parent rather than the simulated one keeps errors from adding up down a chain;
+bone lengths are the skeleton's exactly, since only rotations and the root translation
+change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from usdfight.motion.rotations import quat_apply, quat_between, quat_inv, quat_mul, quat_normalize
+from usdfight.records import FighterMotion
+
+_ALIAS_BONE_M = 1e-4
+
+
+def _kabsch(planned: np.ndarray, simulated: np.ndarray) -> np.ndarray:
+    """``(F, 4)`` rotations best turning vectors ``planned`` onto ``simulated`` ``(F, K, 3)``."""
+    cross = np.einsum("fki,fkj->fij", planned, simulated)
+    u, _, vt = np.linalg.svd(cross)
+    det = np.sign(np.linalg.det(np.einsum("fij,fjk->fik", u, vt)))
+    fix = np.ones((cross.shape[0], 3))
+    fix[:, 2] = det
+    rotation = np.einsum("fji,fj,fkj->fik", vt, fix, u)
+    return Rotation.from_matrix(rotation).as_quat()
+
+
+def positions_to_motion(motion: FighterMotion, simulated: np.ndarray,
+                        planned_grot: np.ndarray) -> FighterMotion:
+    """A copy of ``motion`` whose joints follow ``simulated`` ``(F, J, 3)`` world positions (m).
+
+    ``planned_grot`` ``(F, J, 4)`` are the planned world rotations, whose twists are kept.
+    Root translation comes from the simulated root; other local translations are unchanged.
+    """
+    skeleton = motion.skeleton
+    parents = skeleton.parents
+    lpos = motion.lpos.copy()
+    lengths = np.linalg.norm(lpos[0], axis=-1)
+    lengths[parents < 0] = 0.0
+    frames, count = simulated.shape[:2]
+    grot = np.empty((frames, count, 4))
+    written = np.empty((frames, count, 3))
+    lrot = np.empty_like(motion.lrot)
+    bones_below: dict[int, list[int]] = {j: [] for j in range(count)}
+    for j, parent in enumerate(parents):
+        if parent >= 0 and lengths[j] >= _ALIAS_BONE_M:
+            bones_below[int(parent)].append(j)
+    for j, parent in enumerate(parents):
+        if parent < 0:
+            lpos[:, j] = simulated[:, j]
+            written[:, j] = simulated[:, j]
+            parent_rot = None
+        else:
+            parent_rot = grot[:, parent]
+            written[:, j] = written[:, parent] + quat_apply(parent_rot, lpos[:, j])
+        below = bones_below[j]
+        if not below:
+            grot[:, j] = (motion.lrot[:, j] if parent_rot is None
+                          else quat_mul(parent_rot, motion.lrot[:, j]))
+        else:
+            planned = np.stack([quat_apply(planned_grot[:, j], lpos[:, c]) for c in below], axis=1)
+            aim = simulated[:, below] - written[:, j, None]
+            if len(below) == 1:
+                turn = quat_between(planned[:, 0], aim[:, 0])
+            else:
+                turn = _kabsch(planned, aim)
+            grot[:, j] = quat_normalize(quat_mul(turn, planned_grot[:, j]))
+        local = grot[:, j] if parent_rot is None else quat_mul(quat_inv(parent_rot), grot[:, j])
+        # Stay in the planned quaternion's hemisphere so interpolation downstream is smooth.
+        flip = np.sum(local * motion.lrot[:, j], axis=-1) < 0.0
+        local[flip] *= -1.0
+        lrot[:, j] = local
+    return FighterMotion(motion.fighter, skeleton, motion.joints, lrot, lpos, motion.team,
+                         list(motion.launches), dict(motion.summary))

@@ -1,0 +1,359 @@
+"""Contact physics over solved motions: Verlet particles tracking the plan (paper section 6).
+
+Each fighter's joints are particles (Jakobsen 2001, "Advanced character physics"); joints at
+zero distance from their parent (CMU clavicles) share the parent's particle. Bones are
+distance constraints, and the children of one joint are held rigid among themselves (the
+hips, spine and thighs form a rigid piece), relaxed by a few Jacobi iterations a frame.
+
+Every particle is pulled toward its planned (kinematic) position by PD control (Zordan and
+Hodgins 2002), written in the particle's error from the plan ``e = x - x_plan``: the plan's
+own acceleration is fed forward, so a fighter nobody touches follows its plan exactly (the
+captured motion already holds it up against gravity), and the gains are physical
+(``kp = omega^2``, ``kd = 2 zeta omega`` with ``omega = 2 pi f``), stepped implicitly, so any
+frame rate gives the same response and none is unstable. Per frame, in order:
+
+1. PD step of the error (and, on a hit frame, the impulse as a velocity change);
+2. ``iterations`` times: bone and rigidity constraints, pushing apart the capsules of
+   different fighters that overlap (the repulsion, as position projection), the ground
+   plane (no joint below the floor or its planned height), and the supporting feet pinned
+   to the floor (the ball of the foot held at its mean planned floor position over the
+   contact phase, the ankle at its planned offset from it, so the foot is rigid and a heel
+   may still lift; an opponent's foot may shove a pinned foot, which then slides).
+
+A landed hit (a ``hit`` Event) gives the struck capsule's joints ``hit_velocity_gain`` times
+the striking effector's velocity, and the whole struck body ``hit_body_share`` of it (the
+rigid-body response); the struck fighter's tracking then stiffens from ``hit_frequency_hz``
+back to ``tracking_frequency_hz`` over ``reaction_time`` seconds, so it blends into its
+planned (reaction) motion. Positions go back to joint rotations with :mod:`.retarget`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from usdfight.errors import BadInput
+from usdfight.motion.skeleton import fk
+from usdfight.physics.bodies import BodyModel, body_capsules, segment_closest_params
+from usdfight.physics.kernels import run_frames
+from usdfight.physics.retarget import positions_to_motion
+from usdfight.records import Event, FighterMotion
+
+log = logging.getLogger(__name__)
+
+_ALIAS_BONE_M = 1e-4
+WATER_KG_M3 = 1000.0
+"""Body density for particle masses, kg per cubic metre."""
+PARTICLE_BASE_KG = 0.2
+"""Mass every particle has before its capsules' share, kg."""
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    """Gains and settings of :func:`simulate` (physical units, independent of frame rate)."""
+
+    tracking_frequency_hz: float = 4.0
+    """Natural frequency of the PD pull toward the plan, Hz (an error halves in ~50 ms)."""
+    damping_ratio: float = 1.0
+    """PD damping ratio (1 is critical: back to the plan without overshoot)."""
+    iterations: int = 6
+    """Constraint relaxation passes per frame."""
+    collision_margin_m: float = 0.03
+    """Capsule pairs closer than this (surface to surface, metres) are checked every pass."""
+    hit_velocity_gain: float = 0.25
+    """Velocity given to the struck capsule's joints per unit effector velocity."""
+    hit_body_share: float = 0.05
+    """Velocity given to the whole struck body per unit effector velocity."""
+    hit_frequency_hz: float = 1.0
+    """PD natural frequency of the struck fighter just after a hit, Hz (loose: it reels)."""
+    reaction_time: float = 0.3
+    """Seconds over which the struck fighter's tracking stiffens back to the plan."""
+    broadphase_m: float = 2.5
+    """Fighters whose hips are further apart than this are not checked for contact, metres."""
+
+
+@dataclass(frozen=True, eq=False)
+class ParticleSystem:
+    """Every fighter's particles, constraints and capsules, concatenated (global indices)."""
+
+    particle_of_joint: list[np.ndarray]
+    """Per fighter ``(J,)`` global particle index of each joint."""
+    fighter_of_particle: np.ndarray
+    """``(P,)`` int fighter index of each particle."""
+    edge_i: np.ndarray
+    """``(E,)`` first particle of each distance constraint."""
+    edge_j: np.ndarray
+    """``(E,)`` second particle."""
+    edge_length: np.ndarray
+    """``(E,)`` rest distance, metres."""
+    seg_a: np.ndarray
+    """``(S,)`` particle at the capsule line's first joint."""
+    seg_b: np.ndarray
+    """``(S,)`` particle at its second joint."""
+    seg_ta: np.ndarray
+    """``(S,)`` axis start along the line."""
+    seg_tb: np.ndarray
+    """``(S,)`` axis end along the line."""
+    seg_radius: np.ndarray
+    """``(S,)`` capsule radius, metres."""
+    seg_fighter: np.ndarray
+    """``(S,)`` fighter of each capsule."""
+    feet: list[tuple[np.ndarray, np.ndarray]]
+    """Per fighter, (left, right) ``(2,)`` arrays of the (toe, ankle) particles of each foot."""
+    mass: np.ndarray
+    """``(P,)`` particle masses, kg: each capsule's volume of water shared by its two joints."""
+    apex: np.ndarray
+    """``(A, 4)`` a joint with three or more bones below it, and three of those children."""
+    apex_height: np.ndarray
+    """``(A,)`` signed rest height of the joint over its children's plane, metres."""
+
+    @property
+    def particle_count(self) -> int:
+        """Number of particles P."""
+        return int(self.fighter_of_particle.shape[0])
+
+
+def _particle_map(parents: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """``(J,)`` local particle index per joint; zero-length bones share the parent's."""
+    owner = np.arange(len(parents))
+    for j, parent in enumerate(parents):
+        if parent >= 0 and lengths[j] < _ALIAS_BONE_M:
+            owner[j] = owner[parent]
+    _, local = np.unique(owner, return_inverse=True)
+    return local
+
+
+def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> ParticleSystem:
+    """The particle system of ``motions`` with their capsule ``bodies`` (one per motion)."""
+    particle_of_joint, fighter_of_particle = [], []
+    edge_i, edge_j, edge_length = [], [], []
+    segs = {k: [] for k in ("a", "b", "ta", "tb", "r", "f")}
+    feet = []
+    masses = []
+    apex, apex_height = [], []
+    base = 0
+    for f, (motion, body) in enumerate(zip(motions, bodies)):
+        skeleton = motion.skeleton
+        parents = skeleton.parents
+        lengths = np.linalg.norm(motion.lpos[0], axis=-1)
+        lengths[parents < 0] = 0.0
+        local = _particle_map(parents, lengths)
+        count = int(local.max()) + 1
+        glob = local + base
+        particle_of_joint.append(glob)
+        fighter_of_particle.append(np.full(count, f))
+        # Rest positions from the planned first frame's offsets with identity rotations are
+        # not what rigidity needs: sibling distances live in the controlling joint's frame,
+        # so take them from the planned pose of frame 0 (rigid, hence frame independent).
+        _, gpos0 = fk(motion.lrot[0], motion.lpos[0], parents)
+        children: dict[int, list[int]] = {}
+        for j, parent in enumerate(parents):
+            if parent >= 0 and lengths[j] >= _ALIAS_BONE_M:
+                edge_i.append(glob[parent])
+                edge_j.append(glob[j])
+                edge_length.append(lengths[j])
+                children.setdefault(int(parent), []).append(j)
+        for joint, group in children.items():
+            if len(group) >= 3:
+                c1, c2, c3 = group[:3]
+                normal = np.cross(gpos0[c2] - gpos0[c1], gpos0[c3] - gpos0[c1])
+                normal /= max(float(np.linalg.norm(normal)), 1e-12)
+                apex.append([glob[joint], glob[c1], glob[c2], glob[c3]])
+                apex_height.append(float(np.dot(gpos0[joint] - gpos0[c1], normal)))
+            for x in range(len(group)):
+                for y in range(x + 1, len(group)):
+                    a, b = group[x], group[y]
+                    edge_i.append(glob[a])
+                    edge_j.append(glob[b])
+                    edge_length.append(float(np.linalg.norm(gpos0[a] - gpos0[b])))
+        segs["a"].append(glob[body.joint_a])
+        segs["b"].append(glob[body.joint_b])
+        segs["ta"].append(np.where(body.joint_a == body.joint_b, 0.0, body.t_a))
+        segs["tb"].append(np.where(body.joint_a == body.joint_b, 0.0, body.t_b))
+        segs["r"].append(body.radius)
+        segs["f"].append(np.full(body.segment_count, f))
+        mass = np.full(count, PARTICLE_BASE_KG)
+        centre = np.clip(0.5 * (body.t_a + body.t_b), 0.0, 1.0)
+        length = np.abs(body.t_b - body.t_a) * np.linalg.norm(
+            gpos0[body.joint_b] - gpos0[body.joint_a], axis=-1)
+        volume = np.pi * body.radius ** 2 * length + 4.0 / 3.0 * np.pi * body.radius ** 3
+        np.add.at(mass, local[body.joint_a], (1.0 - centre) * volume * WATER_KG_M3)
+        np.add.at(mass, local[body.joint_b], centre * volume * WATER_KG_M3)
+        masses.append(mass)
+        joints = motion.joints
+        feet.append((glob[[joints.left_toe, joints.left_foot]],
+                     glob[[joints.right_toe, joints.right_foot]]))
+        base += count
+    return ParticleSystem(
+        particle_of_joint, np.concatenate(fighter_of_particle),
+        np.asarray(edge_i, dtype=np.int64), np.asarray(edge_j, dtype=np.int64),
+        np.asarray(edge_length, dtype=float),
+        np.concatenate(segs["a"]), np.concatenate(segs["b"]), np.concatenate(segs["ta"]),
+        np.concatenate(segs["tb"]), np.concatenate(segs["r"]), np.concatenate(segs["f"]), feet,
+        np.concatenate(masses), np.asarray(apex, dtype=np.int64).reshape(-1, 4),
+        np.asarray(apex_height, dtype=float))
+
+
+def _pins(system: ParticleSystem, plan: np.ndarray, supports: list[np.ndarray]
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, P)`` pinned mask and ``(F, P, 3)`` pin positions of the supporting feet."""
+    frames, count = plan.shape[:2]
+    mask = np.zeros((frames, count), dtype=bool)
+    where = plan.copy()
+    for f, support in enumerate(supports):
+        for side in (0, 1):
+            toe, ankle = (int(p) for p in system.feet[f][side])
+            on = np.asarray(support[:, side], dtype=bool)
+            edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+            for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+                # The ball of the foot stays at its mean planned floor position; the ankle
+                # keeps its planned offset from it, so the pinned foot is rigid and may roll.
+                ball = plan[start:stop, toe].mean(axis=0)
+                shift = ball - plan[start:stop, toe]
+                shift[:, 1] = 0.0
+                for particle in {toe, ankle}:
+                    where[start:stop, particle] = plan[start:stop, particle] + shift
+                    mask[start:stop, particle] = True
+    return mask, where
+
+
+def _pin_groups(system: ParticleSystem) -> np.ndarray:
+    """``(P,)`` int foot of each particle (1, 2, ... per fighter and side; 0 for none)."""
+    group = np.zeros(system.particle_count, dtype=np.int64)
+    for f, sides in enumerate(system.feet):
+        for side, particles in enumerate(sides):
+            group[particles] = 1 + 2 * f + side
+    return group
+
+
+def _gain_tables(params: PhysicsParams, fps: float, frames: int, fighters: int,
+                 hit_frames: dict[int, list[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame and fighter ``(F, N)`` the implicit PD factors ``dt kp`` and ``1 / (1 + dt kd + dt^2 kp)``."""
+    dt = 1.0 / fps
+    omega = np.full((frames, fighters), 2.0 * np.pi * params.tracking_frequency_hz)
+    reel = 2.0 * np.pi * params.hit_frequency_hz
+    span = max(round(params.reaction_time * fps), 1)
+    ramp = np.arange(span) / span
+    ramp = ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep
+    for fighter, frames_hit in hit_frames.items():
+        for k in sorted(frames_hit):
+            stop = min(k + span, frames)
+            omega[k:stop, fighter] = reel + (omega[k:stop, fighter] - reel) * ramp[:stop - k]
+    kp = omega * omega
+    kd = 2.0 * params.damping_ratio * omega
+    return dt * kp, 1.0 / (1.0 + dt * kd + dt * dt * kp)
+
+
+def _hit_impulses(system: ParticleSystem, plan: np.ndarray, events: list[Event],
+                  paths: list[str], fps: float, params: PhysicsParams
+                  ) -> tuple[dict[int, np.ndarray], dict[int, list[int]]]:
+    """Velocity changes per hit frame ``{k: (P, 3)}`` m/s and hit frames per struck fighter."""
+    frames = plan.shape[0]
+    impulses: dict[int, np.ndarray] = {}
+    hit_frames: dict[int, list[int]] = {}
+    for event in events:
+        if event.kind != "hit":
+            continue
+        if event.target not in paths:
+            log.warning("hit at %.3f s strikes %r, which is not a simulated fighter; ignored",
+                        event.time, event.target)
+            continue
+        k = round(event.time * fps)
+        if not 0 <= k < frames:
+            continue
+        fighter = paths.index(event.target)
+        velocity = np.asarray(event.velocity, dtype=float)
+        point = np.asarray(event.point, dtype=float)
+        mine = np.flatnonzero(system.seg_fighter == fighter)
+        pa, pb = plan[k, system.seg_a[mine]], plan[k, system.seg_b[mine]]
+        start = pa + system.seg_ta[mine, None] * (pb - pa)
+        end = pa + system.seg_tb[mine, None] * (pb - pa)
+        s, _ = segment_closest_params(start, end, point, point)
+        closest = start + s[:, None] * (end - start)
+        gap = np.linalg.norm(closest - point, axis=-1) - system.seg_radius[mine]
+        best = int(np.argmin(gap))
+        seg = mine[best]
+        line_t = system.seg_ta[seg] + s[best] * (system.seg_tb[seg] - system.seg_ta[seg])
+        dv = impulses.setdefault(k, np.zeros((system.particle_count, 3)))
+        dv[system.fighter_of_particle == fighter] += params.hit_body_share * velocity
+        _distribute(dv, system.seg_a[seg], system.seg_b[seg], line_t,
+                    params.hit_velocity_gain * velocity)
+        hit_frames.setdefault(fighter, []).append(k)
+    return impulses, hit_frames
+
+
+def _distribute(target: np.ndarray, a: int, b: int, line_t: float, change: np.ndarray) -> None:
+    """Add to particles a and b the smallest changes moving the point at ``line_t`` by ``change``."""
+    if a == b:
+        target[a] += change
+        return
+    weight_a, weight_b = 1.0 - line_t, line_t
+    norm = weight_a * weight_a + weight_b * weight_b
+    target[a] += change * (weight_a / norm)
+    target[b] += change * (weight_b / norm)
+
+
+def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
+             support: list[np.ndarray] | None = None, params: PhysicsParams | None = None,
+             bodies: list[BodyModel] | None = None) -> list[FighterMotion]:
+    """Physically corrected copies of ``motions`` (same skeletons, frames, fps).
+
+    ``motions`` hold ``(F, J, 4)`` local rotations and ``(F, J, 3)`` translations (metres) at
+    ``fps`` frames per second, all with the same F; ``events`` are the shot's events (only
+    ``hit`` ones act; times in seconds, points in metres, velocities in m/s); ``support``
+    gives per fighter ``(F, 2)`` bool left/right foot contact of the planned motion
+    (computed with :func:`usdfight.analysis.contacts.foot_contacts` when ``None``);
+    ``bodies`` default to :func:`usdfight.physics.bodies.body_capsules` of each skeleton.
+    """
+    if not motions:
+        return []
+    params = params or PhysicsParams()
+    frames = int(motions[0].lrot.shape[0])
+    for motion in motions:
+        if motion.lrot.shape[0] != frames:
+            raise BadInput(f"fighter {motion.fighter} has {motion.lrot.shape[0]} frames, not "
+                           f"{frames}; simulate the motions of one shot together")
+    if bodies is None:
+        bodies = [body_capsules(m.skeleton, m.joints) for m in motions]
+    plan_joints = [fk(m.lrot, m.lpos, m.skeleton.parents) for m in motions]
+    if support is None:
+        from usdfight.analysis.contacts import foot_contacts
+
+        support = [foot_contacts(gpos, fps, m.joints) for m, (_, gpos) in zip(motions, plan_joints)]
+    system = build_system(motions, bodies)
+    plan = np.empty((frames, system.particle_count, 3))
+    for glob, (_, gpos) in zip(system.particle_of_joint, plan_joints):
+        plan[:, glob] = gpos  # aliased joints write the same position as their owner
+    particles = run_particles(system, plan, events, [m.fighter for m in motions], fps,
+                              support, params)
+    out = []
+    for motion, glob, (grot, _) in zip(motions, system.particle_of_joint, plan_joints):
+        out.append(positions_to_motion(motion, particles[:, glob], grot))
+    return out
+
+
+def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
+                  paths: list[str], fps: float, support: list[np.ndarray],
+                  params: PhysicsParams) -> np.ndarray:
+    """Simulated particle positions ``(F, P, 3)``, metres, tracking ``plan`` ``(F, P, 3)``."""
+    frames, count = plan.shape[:2]
+    pinned, pin_at = _pins(system, plan, support)
+    floor = np.minimum(plan[..., 1], 0.0)
+    impulses, hit_frames = _hit_impulses(system, plan, events, paths, fps, params)
+    stiff, damp = _gain_tables(params, fps, frames, len(paths), hit_frames)
+    impulse_frame = np.full(frames, -1, dtype=np.int64)
+    rows = sorted(impulses)
+    impulse_frame[rows] = np.arange(len(rows))
+    impulse = (np.stack([impulses[k] for k in rows]) if rows else np.zeros((1, count, 3)))
+    seg_f = system.seg_fighter
+    pair_i, pair_j = np.nonzero(seg_f[:, None] < seg_f[None, :])
+    return run_frames(
+        np.ascontiguousarray(plan), system.fighter_of_particle, 1.0 / system.mass,
+        system.edge_i, system.edge_j, system.edge_length, system.seg_a, system.seg_b,
+        system.seg_ta, system.seg_tb, system.seg_radius, pair_i.astype(np.int64),
+        pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
+        np.ascontiguousarray(pin_at), _pin_groups(system), system.apex,
+        system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
+        int(params.iterations), float(params.collision_margin_m))
