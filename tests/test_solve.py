@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import REPO
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
-from conftest import REPO
 from usdfight import cli
 from usdfight.analysis.library import build_library
 from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
