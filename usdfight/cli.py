@@ -319,7 +319,35 @@ def _run_ingest(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve]  # the _add_<verb> functions, in the order --help lists them
+def _add_synth(sub) -> None:
+    p = sub.add_parser("synth", help="write a sample performer's take and its answer sheet",
+                       description="Generate a procedural take of one sample performer "
+                                   "(energetic kickboxer, tired boxer or runner) at 60 fps "
+                                   "and write it as BVH (centimetres) or a UsdSkel layer, plus "
+                                   "<stem>.labels.json beside it with the true segments.")
+    p.add_argument("--performer", required=True, choices=("energetic", "tired", "runner"),
+                   help="which sample performer")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of the take (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--fps", type=float, default=60.0, help="frames per second (default 60)")
+    p.add_argument("-o", "--output", required=True, metavar="TAKE",
+                   help="take file to write: .bvh, .usda, .usdc or .usd")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(run=_run_synth)
+
+
+def _run_synth(args: argparse.Namespace) -> int:
+    from usdfight.synth import write_take_files
+
+    _say(args, f"synth: {args.performer}, {args.seconds:g} s at {args.fps:g} fps, "
+               f"seed {args.seed}")
+    take, labels = write_take_files(args.output, args.performer, args.seconds, args.seed,
+                                    args.fps)
+    _say(args, f"synth: wrote {take} and {labels}")
+    return EXIT_OK
+
+
+_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:
