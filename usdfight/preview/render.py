@@ -1,0 +1,369 @@
+"""Off-screen pyvista rendering of a :class:`~usdfight.preview.shot.PreviewShot`, frame by frame.
+
+The scene is built once: one capsule mesh per fighter (coloured by team), a floor with a
+one-metre grid, blob contact shadows, optional text labels and a pool of hit-flash spheres.
+Each frame only swaps point and normal arrays, moves actors and sets colours, then reads the
+pixels back, so a 640x360 frame costs a few milliseconds of numpy plus one llvmpipe render.
+
+Head-less nodes render through VTK's EGL window: when no ``DISPLAY``/``WAYLAND_DISPLAY`` is set
+this module selects ``vtkEGLRenderWindow`` before VTK is imported (the libraries a farm node
+needs are listed in the README: Debian ``libegl1 libegl-mesa0 libgl1-mesa-dri``). MSAA is off
+(it costs a factor four on llvmpipe); FXAA smooths edges instead.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from usdfight.preview.camera import auto_camera, project
+from usdfight.preview.capsules import capsule_faces, capsule_template, pose_capsules
+from usdfight.preview.shot import PreviewCamera, PreviewShot
+
+if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                             or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+import pyvista as pv
+from typing_extensions import Self
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkCommonCore import vtkUnsignedCharArray
+from vtkmodules.vtkRenderingCore import vtkTextActor
+
+log = logging.getLogger(__name__)
+
+TEAM_PALETTE = (
+    (0.86, 0.16, 0.14),  # red
+    (0.14, 0.36, 0.92),  # blue
+    (0.96, 0.70, 0.08),  # gold
+    (0.14, 0.68, 0.28),  # green
+    (0.58, 0.22, 0.82),  # purple
+    (0.06, 0.74, 0.80),  # cyan
+    (0.95, 0.42, 0.06),  # orange
+    (0.90, 0.20, 0.62),  # magenta
+)
+"""Saturated team colours (linear-ish RGB in [0, 1]), given to teams in order of appearance."""
+
+FLASH_SECONDS = 0.25
+"""How long a hit flash lasts, seconds."""
+_FLASH_COLOUR = np.array([1.0, 0.97, 0.85])
+_FLASH_MIX = 0.35
+"""Largest share of the flash colour mixed into a struck fighter (keeps its team hue)."""
+_LABEL_LIFT_M = 0.55
+"""Headroom the automatic camera keeps above each head for the three-line label, metres."""
+_FLOOR_COLOUR = (0.50, 0.50, 0.48)
+_GRID_COLOUR = (0.38, 0.38, 0.37)
+_BACKGROUND_BOTTOM = (0.16, 0.17, 0.20)
+_BACKGROUND_TOP = (0.36, 0.40, 0.46)
+_SHADOW_SPACING_M = 0.1
+"""Vertex spacing of the floor patch that carries the blob shadows, metres."""
+_SHADOW_MARGIN_M = 2.0
+"""How far the shadow-carrying floor reaches beyond the fighters' range, metres."""
+_SHADOW_DARKNESS = 0.6
+"""Share of the light a shadow's centre takes away from the floor."""
+
+
+def team_colours(teams: list[str]) -> dict[str, tuple[float, float, float]]:
+    """Colour of each team, in order of first appearance, cycling :data:`TEAM_PALETTE`."""
+    return {team: TEAM_PALETTE[i % len(TEAM_PALETTE)] for i, team in enumerate(teams)}
+
+
+@dataclass(frozen=True)
+class FrameAnnotations:
+    """What the overlay and the flashes show per frame, computed from the events up front."""
+
+    actions: list[list[str]]
+    """``[fighter][frame]`` name of the last action the fighter launched ("" before any)."""
+    damage_taken: np.ndarray
+    """``(fighters, F)`` damage received so far."""
+    flash: np.ndarray
+    """``(fighters, F)`` flash weight in [0, 1] of a fighter struck recently."""
+    bursts: list[list[tuple[np.ndarray, float]]]
+    """``[frame]`` impact points ``(3,)`` (metres) and their flash weight."""
+
+
+def annotate(shot: PreviewShot) -> FrameAnnotations:
+    """Per-frame labels, damage and flashes from the shot's events."""
+    frames, fighter_count = shot.frame_count, len(shot.fighters)
+    index = {fighter.path: i for i, fighter in enumerate(shot.fighters)}
+    seconds = shot.frame_seconds()
+    launch_frames: list[list[tuple[int, str]]] = [[] for _ in range(fighter_count)]
+    damage_taken = np.zeros((fighter_count, frames))
+    flash = np.zeros((fighter_count, frames))
+    bursts: list[list[tuple[np.ndarray, float]]] = [[] for _ in range(frames)]
+    for event in sorted(shot.events, key=lambda e: e.time):
+        first = int(np.searchsorted(seconds, event.time - 1e-9))
+        if event.kind == "launch" and event.actor in index:
+            launch_frames[index[event.actor]].append((first, event.action))
+        if event.kind in ("hit", "knockdown") and first < frames:
+            age = seconds[first:] - event.time
+            weight = np.clip(1.0 - age / FLASH_SECONDS, 0.0, 1.0)
+            if event.target in index:
+                target = index[event.target]
+                if event.kind == "hit":
+                    damage_taken[target, first:] += event.damage
+                flash[target, first:] = np.maximum(flash[target, first:], weight)
+            if event.kind == "hit":
+                for offset in np.flatnonzero(weight > 0):
+                    bursts[first + offset].append((np.asarray(event.point, dtype=float),
+                                                   float(weight[offset])))
+    actions = []
+    for launches in launch_frames:
+        labels = [""] * frames
+        for (start, action), (stop, _) in zip(launches, launches[1:] + [(frames, "")]):
+            labels[start:stop] = [action] * max(0, min(stop, frames) - start)
+        actions.append(labels)
+    return FrameAnnotations(actions, damage_taken, flash, bursts)
+
+
+class FrameRenderer:
+    """Renders frames of one shot; build once, then call :meth:`render` per frame index."""
+
+    def __init__(self, shot: PreviewShot, size: tuple[int, int] = (640, 360),
+                 camera: PreviewCamera | None = None, overlay: bool = True,
+                 off_screen: bool = True, anti_aliasing: bool = True,
+                 segments: int = 12, rings: int = 3) -> None:
+        """``size`` is (width, height) pixels; ``camera`` defaults to the shot's, else automatic."""
+        if not shot.fighters:
+            raise ValueError("a preview needs at least one fighter")
+        self.shot = shot
+        self.width, self.height = int(size[0]), int(size[1])
+        self.overlay = overlay
+        all_points = np.concatenate([f.gpos for f in shot.fighters], axis=1)
+        self.camera = camera or shot.camera or auto_camera(
+            np.concatenate([all_points, self._label_anchors()], axis=1) if overlay else all_points,
+            shot.fps, self.width / self.height)
+        if self.camera.position.shape[0] != shot.frame_count:
+            raise ValueError(f"camera has {self.camera.position.shape[0]} frames, shot "
+                             f"{shot.frame_count}")
+        self.colours = team_colours(shot.teams())
+        self.annotations = annotate(shot)
+        self._template = capsule_template(segments, rings)
+        self._plotter = pv.Plotter(off_screen=off_screen, window_size=(self.width, self.height),
+                                   lighting="light_kit")
+        self._plotter.ren_win.SetMultiSamples(0)
+        self._plotter.set_background(_BACKGROUND_BOTTOM, top=_BACKGROUND_TOP)
+        if anti_aliasing:
+            self._plotter.renderer.SetUseFXAA(True)
+        self._add_floor(all_points)
+        self._add_fighters()
+        self._add_bursts()
+        self._labels: list[vtkTextActor] = []
+        self._title: vtkTextActor | None = None
+        if overlay:
+            self._anchors = self._label_anchors() - [0.0, _LABEL_LIFT_M - 0.25, 0.0]
+            self._add_overlay()
+        self._pixels = vtkUnsignedCharArray()
+        self._shown = False
+
+    def _label_anchors(self) -> np.ndarray:
+        """``(F, fighters, 3)`` points the overlay labels start from, above each head."""
+        anchors = []
+        for fighter in self.shot.fighters:
+            if fighter.head >= 0:
+                head = fighter.gpos[:, fighter.head]
+            else:
+                head = fighter.gpos[np.arange(self.shot.frame_count),
+                                    np.argmax(fighter.gpos[..., 1], axis=1)]
+            anchors.append(head + [0.0, _LABEL_LIFT_M, 0.0])
+        return np.stack(anchors, axis=1)
+
+    # --- scene building ------------------------------------------------------------------
+
+    def _add_floor(self, all_points: np.ndarray) -> None:
+        """A fine vertex-coloured floor under the fight (it carries the shadows), a plain
+        plane beyond it, and a one-metre grid of lines on top."""
+        floor_xz = all_points[..., [0, 2]].reshape(-1, 2)
+        low = np.floor(floor_xz.min(axis=0) - _SHADOW_MARGIN_M)
+        high = np.ceil(floor_xz.max(axis=0) + _SHADOW_MARGIN_M)
+        xs = np.arange(low[0], high[0] + 1e-9, _SHADOW_SPACING_M)
+        zs = np.arange(low[1], high[1] + 1e-9, _SHADOW_SPACING_M)
+        grid = pv.StructuredGrid(*np.meshgrid(xs, np.zeros(1), zs, indexing="ij"))
+        # The surface keeps the structured grid's point order: x fastest, then z.
+        self._shadow_floor = grid.extract_surface(algorithm=None)
+        self._shadow_xs, self._shadow_zs = xs, zs
+        self._floor_rgb = np.tile(np.round(np.array(_FLOOR_COLOUR) * 255.0),
+                                  (self._shadow_floor.n_points, 1))
+        self._shadow_floor.point_data["rgb"] = self._floor_rgb.astype(np.uint8)
+        self._plotter.add_mesh(self._shadow_floor, scalars="rgb", rgb=True, ambient=0.35,
+                               diffuse=0.7, specular=0.0, show_scalar_bar=False)
+        centre = (low + high) / 2.0
+        outer = pv.Plane(center=(centre[0], -0.002, centre[1]), direction=(0.0, 1.0, 0.0),
+                         i_size=high[0] - low[0] + 40.0, j_size=high[1] - low[1] + 40.0)
+        self._plotter.add_mesh(outer, color=_FLOOR_COLOUR, ambient=0.35, diffuse=0.7,
+                               specular=0.0)
+        line_low, line_high = low - 20.0, high + 20.0
+        height = 0.003
+        segments = [((x, height, line_low[1]), (x, height, line_high[1]))
+                    for x in np.arange(line_low[0], line_high[0] + 0.5)]
+        segments += [((line_low[0], height, z), (line_high[0], height, z))
+                     for z in np.arange(line_low[1], line_high[1] + 0.5)]
+        points = np.array(segments, dtype=float).reshape(-1, 3)
+        lines = np.hstack([np.full((len(segments), 1), 2),
+                           np.arange(2 * len(segments)).reshape(-1, 2)]).ravel()
+        self._plotter.add_mesh(pv.PolyData(points, lines=lines), color=_GRID_COLOUR,
+                               line_width=1, lighting=False)
+
+    def _add_fighters(self) -> None:
+        self._fighter_meshes = []
+        self._fighter_actors = []
+        vertex_count = self._template.directions.shape[0]
+        for fighter in self.shot.fighters:
+            capsules = fighter.capsule_joints.shape[0]
+            points = np.zeros((capsules * vertex_count, 3))
+            mesh = pv.PolyData(points, faces=capsule_faces(self._template, capsules))
+            mesh.point_data["Normals"] = np.zeros_like(points)
+            mesh.point_data.active_normals_name = "Normals"
+            actor = self._plotter.add_mesh(mesh, color=self.colours[fighter.team],
+                                           smooth_shading=False, ambient=0.25, diffuse=0.75,
+                                           specular=0.15, specular_power=20.0)
+            actor.mapper.SetInterpolateScalarsBeforeMapping(False)
+            actor.GetProperty().SetInterpolationToGouraud()
+            self._fighter_meshes.append(mesh)
+            self._fighter_actors.append(actor)
+
+    def _add_bursts(self) -> None:
+        pool = max((len(bursts) for bursts in self.annotations.bursts), default=0)
+        self._burst_actors = []
+        for _ in range(pool):
+            actor = self._plotter.add_mesh(pv.Icosphere(radius=1.0, nsub=1), color=(1.0, 0.95, 0.6),
+                                           lighting=False, opacity=0.85)
+            actor.SetVisibility(False)
+            self._burst_actors.append(actor)
+
+    def _add_overlay(self) -> None:
+        renderer = self._plotter.renderer
+        font = max(10, self.height // 36)
+        for fighter in self.shot.fighters:
+            label = vtkTextActor()
+            prop = label.GetTextProperty()
+            prop.SetFontSize(font)
+            prop.SetColor(*[0.5 + 0.5 * c for c in self.colours[fighter.team]])
+            prop.SetJustificationToCentered()
+            prop.SetVerticalJustificationToBottom()
+            prop.SetShadow(True)
+            renderer.AddActor(label)
+            self._labels.append(label)
+        title = vtkTextActor()
+        title.GetTextProperty().SetFontSize(font)
+        title.GetTextProperty().SetColor(0.92, 0.92, 0.92)
+        title.SetPosition(8, 6)
+        renderer.AddActor(title)
+        self._title = title
+
+    # --- per frame -----------------------------------------------------------------------
+
+    def pose(self, frame: int) -> None:
+        """Move every actor to frame index ``frame`` (0-based) without rendering."""
+        shot, annotations = self.shot, self.annotations
+        for i, fighter in enumerate(shot.fighters):
+            start, end = fighter.capsule_ends(frame)
+            points, normals = pose_capsules(self._template, start, end, fighter.capsule_radii)
+            mesh = self._fighter_meshes[i]
+            mesh.points[:] = points
+            mesh.point_data["Normals"][:] = normals
+            mesh.Modified()
+            weight = _FLASH_MIX * annotations.flash[i, frame]
+            colour = (1.0 - weight) * np.asarray(self.colours[fighter.team]) + weight * _FLASH_COLOUR
+            self._fighter_actors[i].GetProperty().SetColor(*colour)
+        self._pose_shadows(frame)
+        self._pose_bursts(frame)
+        camera = self.camera
+        vtk_camera = self._plotter.camera
+        vtk_camera.SetPosition(*camera.position[frame])
+        vtk_camera.SetFocalPoint(*camera.target[frame])
+        vtk_camera.SetViewUp(*camera.up[frame])
+        vtk_camera.SetViewAngle(float(camera.fov_deg[frame]))
+        distance = float(np.linalg.norm(camera.target[frame] - camera.position[frame]))
+        vtk_camera.SetClippingRange(max(0.05, distance / 100.0), distance * 20.0 + 50.0)
+        if self.overlay:
+            self._pose_overlay(frame)
+
+    def _pose_shadows(self, frame: int) -> None:
+        """Darken the floor under each fighter: a soft blob, fainter when the body is higher.
+
+        Overlapping blobs multiply, so two fighters in a clinch share one darker shadow.
+        """
+        xs, zs = self._shadow_xs, self._shadow_zs
+        light = np.ones((zs.size, xs.size))
+        for fighter in self.shot.fighters:
+            gpos = fighter.gpos[frame]
+            centre = gpos[:, [0, 2]].mean(axis=0)
+            reach = float(np.linalg.norm(gpos[:, [0, 2]] - centre, axis=-1).max())
+            radius = 0.3 + 0.8 * reach
+            lowest = max(0.0, float(gpos[:, 1].min()))
+            strength = _SHADOW_DARKNESS * float(np.clip(1.0 - lowest / 0.8, 0.2, 1.0))
+            i0, i1 = np.searchsorted(xs, [centre[0] - radius, centre[0] + radius])
+            k0, k1 = np.searchsorted(zs, [centre[1] - radius, centre[1] + radius])
+            dx = (xs[i0:i1] - centre[0]) / radius
+            dz = (zs[k0:k1] - centre[1]) / radius
+            falloff = np.clip(1.0 - (dz[:, None] ** 2 + dx[None, :] ** 2), 0.0, 1.0) ** 2
+            light[k0:k1, i0:i1] *= 1.0 - strength * falloff
+        rgb = self._floor_rgb * light.reshape(-1, 1)
+        self._shadow_floor.point_data["rgb"][:] = rgb.astype(np.uint8)
+        self._shadow_floor.Modified()
+
+    def _pose_bursts(self, frame: int) -> None:
+        bursts = self.annotations.bursts[frame]
+        for k, actor in enumerate(self._burst_actors):
+            if k < len(bursts):
+                point, weight = bursts[k]
+                actor.SetPosition(*point)
+                actor.SetScale(0.05 + 0.12 * (1.0 - weight))
+                actor.GetProperty().SetOpacity(0.3 + 0.6 * weight)
+                actor.SetVisibility(True)
+            else:
+                actor.SetVisibility(False)
+
+    def _pose_overlay(self, frame: int) -> None:
+        annotations = self.annotations
+        anchors = self._anchors[frame]
+        pixels, depths = project(self.camera, frame, anchors, self.width, self.height)
+        for i, fighter in enumerate(self.shot.fighters):
+            pixel, depth = pixels[i:i + 1], depths[i:i + 1]
+            label = self._labels[i]
+            if depth[0] <= 0:
+                label.SetVisibility(False)
+                continue
+            label.SetVisibility(True)
+            lines = [fighter.name]
+            if annotations.actions[i][frame]:
+                lines.append(annotations.actions[i][frame])
+            if annotations.damage_taken[i, frame] > 0:
+                lines.append(f"dmg {annotations.damage_taken[i, frame]:.1f}")
+            label.SetInput("\n".join(lines))
+            label.SetPosition(float(pixel[0, 0]), float(self.height - pixel[0, 1]))
+        if self._title is not None:
+            time_code = self.shot.time_codes[frame]
+            self._title.SetInput(f"{self.shot.name}  {time_code:g}")
+
+    def render(self, frame: int) -> np.ndarray:
+        """The image of frame index ``frame``: ``(height, width, 3)`` uint8 sRGB, top row first."""
+        self.pose(frame)
+        if not self._shown:
+            self._plotter.show(auto_close=False, interactive=False)
+            self._shown = True
+        window = self._plotter.ren_win
+        window.Render()
+        window.GetPixelData(0, 0, self.width - 1, self.height - 1, 0, self._pixels, 0)
+        image = vtk_to_numpy(self._pixels).reshape(self.height, self.width, 3)
+        return np.ascontiguousarray(image[::-1])
+
+    @property
+    def plotter(self) -> pv.Plotter:
+        """The pyvista plotter (for the interactive viewer)."""
+        return self._plotter
+
+    def close(self) -> None:
+        """Release the render window."""
+        self._plotter.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

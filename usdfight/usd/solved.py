@@ -1,0 +1,203 @@
+"""Reading a solved shot (``shot_solved.usda``) into a :class:`~usdfight.preview.shot.PreviewShot`.
+
+The composed stage is read the way any DCC would: fighters are the prims with
+``FightAvatarAPI`` (team from ``fight:team``), each drawn from its Skeleton's joint world
+transforms as UsdSkel computes them (``UsdSkel.Cache`` and ``SkeletonQuery``, stage and cache
+kept alive while querying); events are the ``FightEvent`` prims; frames are the stage's
+start to end time codes, one per time code. Everything is turned into metres, Y up, and
+seconds from the first frame here, once. A named ``UsdGeom.Camera`` is sampled per frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom, UsdSkel
+
+from usdfight.errors import BadInput, JointsNotFound, MalformedStage
+from usdfight.motion.skeleton import Skeleton
+from usdfight.preview.capsules import fighter_capsules
+from usdfight.preview.shot import PreviewCamera, PreviewFighter, PreviewShot
+from usdfight.records import EVENT_KINDS, Event
+from usdfight.usd.stage import (
+    attribute_value,
+    open_stage,
+    prims_of_type,
+    prims_with_api,
+    relationship_targets,
+    stage_units,
+)
+
+log = logging.getLogger(__name__)
+
+
+def to_core_points(points: np.ndarray, up_axis: str, metres_per_unit: float) -> np.ndarray:
+    """``(..., 3)`` stage-space points to metres, Y up (Z up: ``(x, y, z) -> (x, z, -y)``)."""
+    points = np.asarray(points, dtype=float) * metres_per_unit
+    if up_axis == "Z":
+        return np.stack([points[..., 0], points[..., 2], -points[..., 1]], axis=-1)
+    return points
+
+
+def read_solved(path: str | os.PathLike, camera: str | None = None,
+                frames: tuple[float, float] | None = None) -> PreviewShot:
+    """The solved shot at ``path`` as arrays; ``camera`` names a UsdGeom.Camera prim to use.
+
+    ``frames`` (first, last time code, inclusive) limits the frames read. Raises
+    :class:`MalformedStage` when the stage has no fighter or a fighter has no skeleton, and
+    :class:`BadInput` for a camera path that is not a Camera or a range outside the shot.
+    """
+    stage = open_stage(path)
+    up_axis, metres_per_unit, time_codes_per_second = stage_units(stage)
+    start, end = float(stage.GetStartTimeCode()), float(stage.GetEndTimeCode())
+    if not stage.HasAuthoredTimeCodeRange():
+        raise MalformedStage(f"{path}: the stage authors no startTimeCode/endTimeCode; a solved "
+                             "shot always does (is this the solve's output?)")
+    time_codes = np.arange(start, end + 0.5, 1.0)
+    if frames is not None:
+        first, last = frames
+        time_codes = time_codes[(time_codes >= first - 1e-6) & (time_codes <= last + 1e-6)]
+        if time_codes.size == 0:
+            raise BadInput(f"--frames {first:g}:{last:g} selects no frame of {path} (it spans "
+                           f"{start:g}:{end:g})")
+    fighter_prims = sorted(prims_with_api(stage, "FightAvatarAPI"), key=lambda p: str(p.GetPath()))
+    if not fighter_prims:
+        raise MalformedStage(f"{path}: no prim has FightAvatarAPI, so there is no fighter to "
+                             "draw; give the solved shot (shot_solved.usda)")
+    cache = UsdSkel.Cache()
+    fighters = [_read_fighter(path, stage, cache, prim, time_codes, up_axis, metres_per_unit)
+                for prim in fighter_prims]
+    events = _read_events(stage, time_codes[0], time_codes_per_second, up_axis, metres_per_unit)
+    preview_camera = None
+    if camera:
+        preview_camera = read_camera(stage, path, camera, time_codes, up_axis, metres_per_unit)
+    name = Path(path).stem
+    name = name.removesuffix("_solved")
+    return PreviewShot(name, time_codes, time_codes_per_second, fighters, events, preview_camera)
+
+
+def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, prim: Usd.Prim,
+                  time_codes: np.ndarray, up_axis: str, metres_per_unit: float) -> PreviewFighter:
+    """World joint positions ``(F, J, 3)`` (metres, Y up) and the capsule body of one fighter."""
+    root = UsdSkel.Root(prim)
+    if not root:
+        raise MalformedStage(f"{path}: fighter {prim.GetPath()} is a {prim.GetTypeName() or 'typeless prim'}, "
+                             "not a SkelRoot; FightAvatarAPI belongs on the SkelRoot")
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    skeleton_prim = _bound_skeleton(prim)
+    if skeleton_prim is None:
+        raise MalformedStage(f"{path}: fighter {prim.GetPath()} has no Skeleton below it; the "
+                             "solved fighter layer adds one with its SkelAnimation")
+    query = cache.GetSkelQuery(UsdSkel.Skeleton(skeleton_prim))
+    if not query or not query.IsValid():
+        raise MalformedStage(f"{path}: Skeleton {skeleton_prim.GetPath()} of fighter "
+                             f"{prim.GetPath()} is invalid (check its joints and transforms)")
+    tokens = [str(token) for token in query.GetJointOrder()]
+    gpos = np.empty((time_codes.size, len(tokens), 3))
+    for frame, time_code in enumerate(time_codes.tolist()):
+        world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(time_code)))
+        gpos[frame] = np.array(world, dtype=float).reshape(-1, 4, 4)[:, 3, :3]
+    gpos = to_core_points(gpos, up_axis, metres_per_unit)
+    skeleton = _core_skeleton(query, tokens, up_axis, metres_per_unit)
+    joints = _joint_map(skeleton, prim)
+    pairs, along, radii = fighter_capsules(skeleton, joints)
+    team = str(attribute_value(prim, "fight:team", "") or "")
+    head = joints.head if joints is not None else -1
+    return PreviewFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along)
+
+
+def _bound_skeleton(prim: Usd.Prim) -> Usd.Prim | None:
+    """The Skeleton drawn for a SkelRoot: one with an animation source, else the first."""
+    first = None
+    for child in Usd.PrimRange(prim):
+        if not child.IsA(UsdSkel.Skeleton):
+            continue
+        if UsdSkel.BindingAPI(child).GetAnimationSourceRel().GetForwardedTargets():
+            return child
+        first = first or child
+    return first
+
+
+def _core_skeleton(query: UsdSkel.SkeletonQuery, tokens: list[str], up_axis: str,
+                   metres_per_unit: float) -> Skeleton:
+    """The rest skeleton (names, parents, offsets in metres) the body model is sized from."""
+    parents = np.array(query.GetTopology().GetParentIndices(), dtype=np.int64)
+    rest = np.array(query.ComputeJointLocalTransforms(Usd.TimeCode.Default(), True),
+                    dtype=float).reshape(-1, 4, 4)
+    offsets = rest[:, 3, :3] * metres_per_unit
+    roots = parents < 0
+    offsets[roots] = to_core_points(rest[roots, 3, :3], up_axis, metres_per_unit)
+    leaves = [token.rsplit("/", 1)[-1] for token in tokens]
+    names = leaves if len(set(leaves)) == len(leaves) else [t.replace("/", "_") for t in tokens]
+    return Skeleton(tuple(names), parents, offsets)
+
+
+def _joint_map(skeleton: Skeleton, prim: Usd.Prim):
+    """Role joints by name, or ``None`` (bone capsules are drawn) when they cannot be found."""
+    from usdfight.analysis.joints import detect_joints
+
+    try:
+        return detect_joints(skeleton)
+    except JointsNotFound as exc:
+        log.warning("%s: %s; drawing one capsule per bone", prim.GetPath(), exc)
+        return None
+
+
+def _read_events(stage: Usd.Stage, first_time_code: float, time_codes_per_second: float,
+                 up_axis: str, metres_per_unit: float) -> list[Event]:
+    """Every FightEvent prim as an :class:`Event` (seconds from the first frame, metres, Y up)."""
+    events = []
+    for prim in prims_of_type(stage, "FightEvent"):
+        kind = str(attribute_value(prim, "fight:kind", "launch"))
+        if kind not in EVENT_KINDS:
+            log.warning("%s: unknown event kind %r skipped", prim.GetPath(), kind)
+            continue
+        actors = relationship_targets(prim, "fight:actor")
+        targets = relationship_targets(prim, "fight:target")
+        time_code = float(attribute_value(prim, "fight:time", first_time_code))
+        point = to_core_points(np.array(attribute_value(prim, "fight:impactPoint", (0, 0, 0)),
+                                        dtype=float), up_axis, metres_per_unit)
+        velocity = to_core_points(np.array(attribute_value(prim, "fight:impactVelocity",
+                                                           (0, 0, 0)), dtype=float),
+                                  up_axis, metres_per_unit)
+        events.append(Event(
+            time=(time_code - first_time_code) / time_codes_per_second, kind=kind,
+            actor=str(actors[0]) if actors else "", target=str(targets[0]) if targets else "",
+            action=str(attribute_value(prim, "fight:action", "")),
+            damage=float(attribute_value(prim, "fight:damage", 0.0)),
+            point=tuple(point.tolist()), velocity=tuple(velocity.tolist())))
+    events.sort(key=lambda e: (e.time, e.actor))
+    return events
+
+
+def read_camera(stage: Usd.Stage, path, camera_path: str, time_codes: np.ndarray,
+                up_axis: str, metres_per_unit: float) -> PreviewCamera:
+    """Sample the UsdGeom.Camera at ``camera_path`` at every time code (metres, Y up).
+
+    The vertical field of view comes from the camera's vertical aperture and focal length;
+    the render keeps it and widens or narrows the horizontal one to the image's aspect.
+    """
+    prim = stage.GetPrimAtPath(camera_path)
+    if not prim or not prim.IsA(UsdGeom.Camera):
+        cameras = [str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
+        known = f"cameras in the stage: {', '.join(cameras)}" if cameras else "the stage has none"
+        raise BadInput(f"{path}: --camera {camera_path} is not a UsdGeom.Camera prim ({known})")
+    usd_camera = UsdGeom.Camera(prim)
+    positions, targets, ups, fovs = [], [], [], []
+    for time_code in time_codes.tolist():
+        gf_camera = usd_camera.GetCamera(Usd.TimeCode(time_code))
+        frustum = gf_camera.frustum
+        eye = np.array(frustum.GetPosition(), dtype=float)
+        direction = np.array(frustum.ComputeViewDirection(), dtype=float)
+        distance = gf_camera.focusDistance if gf_camera.focusDistance > 0 else 1.0 / metres_per_unit
+        positions.append(eye)
+        targets.append(eye + direction * distance)
+        ups.append(np.array(frustum.ComputeUpVector(), dtype=float))
+        fovs.append(float(gf_camera.GetFieldOfView(Gf.Camera.FOVVertical)))
+    position = to_core_points(np.array(positions), up_axis, metres_per_unit)
+    target = to_core_points(np.array(targets), up_axis, metres_per_unit)
+    up = to_core_points(np.array(ups), up_axis, 1.0)
+    return PreviewCamera(position, target, up, np.array(fovs), name=camera_path)
