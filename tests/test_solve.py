@@ -172,3 +172,20 @@ def test_frames_and_seed_on_the_command_line_override_the_shot(tmp_path, librari
     assert (setup.start, setup.end, setup.seed) == (11.0, 40.0, 99)
     assert cli.main(["solve", str(shot), "-o", str(tmp_path / "o" / "s.usda"),
                      "--frames", "x:y"]) == 2
+
+
+@pytest.mark.xfail(reason="usd.library_io.read_library converts takes with the shot's units, "
+                          "not the library layer's (skel.authored_units fixes it)", strict=False)
+def test_a_z_up_centimetre_shot_at_24_fps_solves_fighters_of_full_size(tmp_path, libraries):
+    shot = author_shot(tmp_path / "shot.usda", libraries, "Z", 0.01, 24.0, 1001.0, 1048.0)
+    out = tmp_path / "out" / "shot_solved.usda"
+    assert cli.main(["solve", str(shot), "-o", str(out), "--quiet", "--no-physics"]) == 0
+    stage = Usd.Stage.Open(str(out))
+    assert usd_validation_problems(stage) == []
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(stage.GetPrimAtPath("/Shot/Red"))
+    cache.Populate(root, Usd.TraverseInstanceProxies())
+    query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Shot/Red/Skeleton")))
+    world = np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(1001)))[:, 3, :3]
+    assert world[0] == pytest.approx([-55.0, 0.0, 87.0], abs=5.0)  # hips, centimetres, Z up
+    assert 140.0 < world[:, 2].max() < 190.0  # the head is a head's height above the floor

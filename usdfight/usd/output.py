@@ -194,8 +194,8 @@ def events_layer(setup: ShotSetup, events: list[Event]) -> Sdf.Layer:
         _uniform(spec, "fight:impactVelocity", Sdf.ValueTypeNames.Vector3f,
                  Gf.Vec3f(*velocity.tolist()))
         for name, target in (("fight:actor", event.actor), ("fight:target", event.target)):
-            relationship = Sdf.RelationshipSpec(spec, name, custom=False)
             if target:
+                relationship = Sdf.RelationshipSpec(spec, name, custom=False)
                 relationship.targetPathList.explicitItems = [Sdf.Path(target)]
     return layer
 
