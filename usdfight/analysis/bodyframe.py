@@ -52,3 +52,13 @@ def to_body_frame(points: np.ndarray, origin: np.ndarray, heading: float) -> np.
 def turn_between(heading_start: float, heading_end: float) -> float:
     """Turn from one heading to another, radians in [-pi, pi), positive toward the left."""
     return float(wrap_angle(heading_end - heading_start))
+
+
+def local_poses(gpos: np.ndarray, hips: int, heading: np.ndarray) -> np.ndarray:
+    """``(F, J, 3)`` each frame's pose in its own body frame (under the hips, facing its
+    heading ``(F,)`` radians), from world positions ``(F, J, 3)`` metres."""
+    rel = gpos - (gpos[:, hips] * np.array([1.0, 0.0, 1.0]))[:, None, :]
+    cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    x = rel[..., 0] * cos - rel[..., 2] * sin
+    z = rel[..., 0] * sin + rel[..., 2] * cos
+    return np.stack([x, rel[..., 1], z], axis=-1)

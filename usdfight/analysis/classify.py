@@ -37,7 +37,9 @@ from usdfight.records import JointMap
 STRIKE_SPEED_PER_ARM = 3.0 / 0.6
 """Smallest peak hand speed relative to the hips for a punch, arm lengths per second."""
 STRIKE_EXTENSION = 0.72
-"""Smallest shoulder-to-hand distance at impact for a punch, in arm lengths."""
+"""Smallest shoulder-to-hand distance at impact for a straight punch, in arm lengths."""
+BENT_STRIKE_EXTENSION = 0.45
+"""Smallest shoulder-to-hand distance at impact for a hook or uppercut, in arm lengths."""
 KICK_SPEED_PER_LEG = 3.5 / 0.9
 """Smallest peak foot speed relative to the hips for a kick, leg lengths per second."""
 KICK_HEIGHT = 0.30
@@ -46,10 +48,20 @@ HIGH_HEIGHT = 0.75
 """Impacts at or above this share of the standing height arrive high."""
 LOW_HEIGHT = 0.45
 """Impacts below this share of the standing height arrive low."""
-DUCK_DROP = 0.10
+DUCK_DROP = 0.11
 """Head drop for a duck, in standing heights."""
-HEAD_SHIFT = 0.06
-"""Head shift back or sideways for a sway or slip, in standing heights."""
+HEAD_SHIFT = 0.045
+"""Head shift on the hips, back or sideways, for a sway or slip, in standing heights."""
+HEAD_SNAP_TILT = np.radians(18.0)
+"""Backward tilt of the head (its own up axis) for a head snap, radians."""
+STAGGER_BACK = 0.11
+"""Hips pushed back, with the head thrown back, for a stagger, in standing heights."""
+BODY_HIT_HANDS_DROP = 0.12
+"""Both hands dropping this far with the trunk folding is a body hit, in standing heights."""
+HAND_MOVE = 0.06
+"""A hand leaving its start by this much is a hand defense, in standing heights."""
+BLOCK_HOLD = 0.3
+"""A hand held out at least this long blocks rather than parries, seconds."""
 STEP_DISTANCE = 0.12
 """Hips travel for a step, in leg lengths."""
 TURN_ANGLE = np.radians(35.0)
@@ -82,11 +94,19 @@ class TakeFeatures:
     """Hip-to-ankle length, metres."""
     lead_side: int
     """Which hand leads the stance over the take: 0 left (orthodox), 1 right (southpaw)."""
+    head_up: np.ndarray | None = None
+    """``(F, 3)`` world direction of the head joint's up axis (its rest +Y), or ``None``."""
+    joint_names: tuple[str, ...] = ()
+    """Joint names of the skeleton, for effector fields."""
 
 
 def take_features(gpos: np.ndarray, heading: np.ndarray, energy: np.ndarray, fps: float,
-                  joints: JointMap) -> TakeFeatures:
-    """Per-take figures from floor-levelled positions ``(F, J, 3)`` metres and headings."""
+                  joints: JointMap, head_up: np.ndarray | None = None,
+                  joint_names: tuple[str, ...] = ()) -> TakeFeatures:
+    """Per-take figures from floor-levelled positions ``(F, J, 3)`` metres and headings.
+
+    ``head_up`` ``(F, 3)`` is the head's up axis in the world (for head snaps), optional.
+    """
     stand = float(np.percentile(gpos[:, joints.head, 1], 90))
     arm = float(np.percentile(np.concatenate([
         np.linalg.norm(gpos[:, joints.left_hand] - gpos[:, joints.left_shoulder], axis=-1),
@@ -99,7 +119,8 @@ def take_features(gpos: np.ndarray, heading: np.ndarray, energy: np.ndarray, fps
                              * forward, axis=-1))
             for foot in (joints.left_foot, joints.right_foot)]
     return TakeFeatures(gpos, heading, energy, fps, max(stand, 1e-3), max(arm, 1e-3),
-                        max(leg, 1e-3), 0 if lead[0] >= lead[1] else 1)
+                        max(leg, 1e-3), 0 if lead[0] >= lead[1] else 1, head_up,
+                        tuple(joint_names))
 
 
 @dataclass(frozen=True)
@@ -160,7 +181,6 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
 
     head = body[:, joints.head] - body[0, joints.head]
     hips_y = body[:, joints.hips, 1]
-    head_speed = _speed(body[:, joints.head] - body[:, joints.hips], fps)
     hips_travel = float(np.hypot(*root_delta[::2]))
     mean_hips_speed = float(np.mean(_speed(hips * np.array([1.0, 0.0, 1.0]), fps)))
     duration = (end - start) / fps
@@ -173,9 +193,9 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     if hips_y[0] < hips_y.max() - 0.35 * leg and hips_y[0] < 0.6 * leg:
         return Classification("reaction", "getUp", confidence=0.8, **common)
 
-    defense = _best_defense(features, joints, body, head, head_speed, fps)
-    if defense is not None:
-        return Classification(**defense, **common)
+    evasion = _head_or_hands(features, joints, body, start, end, heading0)
+    if evasion is not None:
+        return Classification(**evasion, **common)
 
     if mean_hips_speed > RUN_SPEED_PER_LEG * leg:
         return Classification("transition", "run",
@@ -235,7 +255,7 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         top = window_start + int(np.argmax(window))
         reach_ext = float(extension[top])
         hit = window_start + int(np.flatnonzero(window >= 0.95 * reach_ext)[0])
-        if limb == "hand" and reach_ext < STRIKE_EXTENSION:
+        if limb == "hand" and reach_ext < BENT_STRIKE_EXTENSION:
             continue
         point = body[hit, effector]
         if limb == "foot" and point[1] < KICK_HEIGHT * stand:
@@ -268,6 +288,8 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
                 margin = lateral - forward
                 arrive = "right" if direction[0] < 0 else "left"
             else:
+                if reach_ext < STRIKE_EXTENSION:
+                    continue
                 label = "jab" if side == features.lead_side else "straight"
                 margin = forward - max(lateral, up)
                 arrive = "middle"
@@ -289,51 +311,88 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
     return best
 
 
-def _best_defense(features: TakeFeatures, joints: JointMap, body: np.ndarray, head: np.ndarray,
-                  head_speed: np.ndarray, fps: float) -> dict | None:
-    """A head evasion or hand defense as Classification fields, or ``None``."""
-    stand = features.stand_height
-    if len(head) < 4:
+def _head_or_hands(features: TakeFeatures, joints: JointMap, body: np.ndarray, start: int,
+                   end: int, heading0: float) -> dict | None:
+    """A reaction (head snap, body hit, stagger) or a defense (duck, sway, slip, parry, block)
+    as Classification fields, or ``None``. Distances are in standing heights."""
+    fps, stand = features.fps, features.stand_height
+    if len(body) < 4:
         return None
+    hips = body[:, joints.hips]
+    head = (body[:, joints.head] - body[0, joints.head]) / stand
+    head_on_hips = ((body[:, joints.head] - hips) - (body[0, joints.head] - hips[0])) / stand
+    hands = {side: (body[:, hand] - body[0, hand]) / stand
+             for side, hand in (("left", joints.left_hand), ("right", joints.right_hand))}
+    hands_drop = min(-float(h[:, 1].min()) for h in hands.values())
+    hips_back = -float((hips[:, 2] - hips[0, 2]).min()) / stand
+    tilt_back = 0.0
+    if features.head_up is not None:
+        up = to_body_frame(features.head_up[start:end + 1], np.zeros(3), heading0)
+        tilt = np.arctan2(-up[:, 2], up[:, 1])
+        tilt_back = float(np.max(tilt - tilt[0]))
+
     drop = -float(head[:, 1].min())
-    back = -float(head[:, 2].min())
-    left = float(head[:, 0].max())
-    right = -float(head[:, 0].min())
-    candidates = [
-        (drop / (DUCK_DROP * stand), "duck", "high", "middle", np.argmin(head[:, 1]), 1),
-        (back / (HEAD_SHIFT * stand), "swayBack", "high", "upwards", np.argmin(head[:, 2]), 2),
-        (left / (HEAD_SHIFT * stand), "slipLeft", "high", "middle", np.argmax(head[:, 0]), 0),
-        (right / (HEAD_SHIFT * stand), "slipRight", "high", "middle", np.argmin(head[:, 0]), 0),
-    ]
-    score, label, height, direction, extreme, axis = max(candidates, key=lambda c: c[0])
-    # An evasion returns (or at least is quick): the head moves out fast, not a slow drift.
-    quick = float(np.max(head_speed)) > 0.6 * features.leg_m
-    if score >= 1.0 and quick:
-        amount = np.abs(head[:, axis]) if axis != 1 else -head[:, 1]
-        protect = _interval_above(amount, 0.5 * float(amount[extreme]), fps)
-        return dict(kind="defense", label=label, height=height, direction=direction,
-                    confidence=_margin(score, 1.0), protect=protect)
-    # Hands: a block brings both hands (or one) up in front of the face and holds them;
-    # a parry sweeps one hand across the front.
-    head_y = body[:, joints.head, 1]
-    for hand, side in ((joints.left_hand, "left"), (joints.right_hand, "right")):
-        rel = body[:, hand] - body[:, joints.hips]
-        speed = _speed(rel, fps)
-        lateral = float(np.ptp(body[:, hand, 0]))
-        near_face = (np.abs(body[:, hand, 1] - head_y) < 0.1 * stand) & \
-            (body[:, hand, 2] > body[:, joints.head, 2])
-        if speed.max() > 1.2 * features.arm_m * 2 and lateral > 0.12 * stand and near_face.any():
-            protect = _interval_mask(near_face, fps)
-            # A hand sweeping across protects against arrivals on the other side too: middle.
-            return dict(kind="defense", label="parry", height="high", direction="middle",
-                        effector="", confidence=0.55, protect=protect)
-    both_up = np.all([(np.abs(body[:, h, 1] - head_y) < 0.12 * stand) for h in
-                      (joints.left_hand, joints.right_hand)], axis=0)
-    raised = float(np.mean(body[0, [joints.left_hand, joints.right_hand], 1]))
-    if both_up.mean() > 0.4 and raised < float(np.mean(head_y)) - 0.15 * stand:
+    # Sways and slips move the head on the hips (a step moves both together).
+    back = -float(head_on_hips[:, 2].min())
+    lateral = float(head_on_hips[np.argmax(np.abs(head_on_hips[:, 0])), 0])
+    if tilt_back > HEAD_SNAP_TILT:
+        return dict(kind="reaction", label="headSnap", height="high", direction="middle",
+                    effector=_name(features, joints.head), confidence=_margin(tilt_back, HEAD_SNAP_TILT))
+    if hips_back > STAGGER_BACK and float(head_on_hips[:, 2].min()) < -0.03:
+        return dict(kind="reaction", label="stagger", height="high", direction="middle",
+                    confidence=_margin(hips_back, STAGGER_BACK))
+    if drop > DUCK_DROP:
+        lowest = int(np.argmin(head[:, 1]))
+        return dict(kind="defense", label="duck", height="high",
+                    direction="right" if head[lowest, 0] > 0 else "left",
+                    effector=_name(features, joints.head), confidence=_margin(drop, DUCK_DROP),
+                    protect=_interval_above(-head[:, 1], 0.5 * drop, fps))
+    if hands_drop > BODY_HIT_HANDS_DROP and drop > 0.5 * BODY_HIT_HANDS_DROP * 0.5:
+        return dict(kind="reaction", label="bodyHit", height="middle", direction="middle",
+                    confidence=_margin(hands_drop, BODY_HIT_HANDS_DROP))
+    if back > HEAD_SHIFT and back > abs(lateral):
+        return dict(kind="defense", label="swayBack", height="high", direction="middle",
+                    effector=_name(features, joints.head), confidence=_margin(back, HEAD_SHIFT),
+                    protect=_interval_above(-head_on_hips[:, 2], 0.5 * back, fps))
+    if abs(lateral) > HEAD_SHIFT:
+        amount = head_on_hips[:, 0] * np.sign(lateral)
+        return dict(kind="defense", label="slipLeft" if lateral > 0 else "slipRight",
+                    height="high", direction="middle", effector=_name(features, joints.head),
+                    confidence=_margin(abs(lateral), HEAD_SHIFT),
+                    protect=_interval_above(amount, 0.5 * abs(lateral), fps))
+    # Hands: how far each moved from its start, and for how long it stayed out.
+    reach = {side: np.linalg.norm(h, axis=-1) for side, h in hands.items()}
+    moved = {side: float(r.max()) for side, r in reach.items()}
+    main = max(moved, key=moved.get)
+    other = "right" if main == "left" else "left"
+    if moved[main] < HAND_MOVE:
+        return None
+    out_frames = reach[main] >= 0.5 * moved[main]
+    held = float(out_frames.sum()) / fps
+    peak = hands[main][int(np.argmax(reach[main]))]
+    hand_joint = joints.left_hand if main == "left" else joints.right_hand
+    protect = _interval_mask(out_frames, fps)
+    if moved[other] >= HAND_MOVE and float(min(hands["left"][:, 1].max(),
+                                                 hands["right"][:, 1].max())) > 0.5 * HAND_MOVE:
         return dict(kind="defense", label="block", height="high", direction="middle",
-                    confidence=0.55, protect=_interval_mask(both_up, fps))
+                    effector=_name(features, hand_joint), confidence=_margin(held, BLOCK_HOLD),
+                    protect=protect)
+    toward_midline = (peak[0] < 0) if main == "left" else (peak[0] > 0)
+    if held < BLOCK_HOLD and toward_midline and abs(peak[0]) > 0.6 * moved[main]:
+        return dict(kind="defense", label="parry", height="high", direction="middle",
+                    effector=_name(features, hand_joint),
+                    confidence=_margin(abs(peak[0]), HAND_MOVE), protect=protect)
+    if held >= BLOCK_HOLD and moved[other] < 0.5 * HAND_MOVE:
+        return dict(kind="defense", label="block",
+                    height="middle" if peak[1] < -0.5 * HAND_MOVE else "high", direction=main,
+                    effector=_name(features, hand_joint), confidence=_margin(held, BLOCK_HOLD),
+                    protect=protect)
     return None
+
+
+def _name(features: TakeFeatures, joint: int) -> str:
+    """Name of joint index ``joint`` for effector fields (``""`` when names are unknown)."""
+    return features.joint_names[joint] if joint < len(features.joint_names) else ""
 
 
 def _interval_above(amount: np.ndarray, level: float, fps: float) -> tuple[float, float]:

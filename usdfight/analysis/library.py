@@ -16,6 +16,7 @@ import numpy as np
 from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment
 from usdfight.analysis.joints import detect_joints
 from usdfight.errors import BadInput
+from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Clip
 from usdfight.records import Action, MotionLibrary, PoseNode
 
@@ -77,13 +78,17 @@ def build_library(clips: list[Clip], name: str, performer: str,
     boundary_poses: list[np.ndarray] = []
     for take_index, clip in enumerate(clips):
         say(f"take {take_index + 1}/{len(clips)}: forward kinematics", take_index / len(clips))
-        gpos = clip.global_transforms()[1]
+        grot, gpos = clip.global_transforms()
         gpos[..., 1] -= floor_level(gpos, joints.feet())
         contact = contacts.foot_contacts(gpos, fps, joints)
         leg = contacts.leg_length(gpos, joints)
-        cut = segment.segment_take(gpos, fps, contact, joints.hips, leg)
         heading = bodyframe.smooth_headings(bodyframe.headings(gpos, joints), fps)
-        features = classify.take_features(gpos, heading, cut.energy, fps, joints)
+        stand = float(np.percentile(gpos[:, joints.head, 1], 90))
+        cut = segment.segment_take(gpos, fps, contact, joints.hips, leg,
+                                   bodyframe.local_poses(gpos, joints.hips, heading), stand)
+        head_up = quat_apply(grot[:, joints.head], np.array([0.0, 1.0, 0.0]))
+        features = classify.take_features(gpos, heading, cut.energy, fps, joints, head_up,
+                                          skeleton.names)
         feature_sets.append(features)
         median = float(np.median(cut.energy))
         segments = cut.segments()

@@ -5,11 +5,16 @@ of the acceleration of the joints is large", because the body is then mid-action
 
 1. **Double-support cuts**: the centre frame of every double-support phase (both feet in
    contact, :func:`usdfight.analysis.contacts.foot_contacts`) is a candidate.
-2. **Acceleration veto**: a double-support candidate is dropped where the body's motion
-   energy (sum over joints of squared joint acceleration, positions smoothed over
-   :data:`SMOOTH_SECONDS`) exceeds :data:`VETO_PER_MEDIAN` times the take's median energy.
-   The threshold is relative to the take, so a calm and a frantic performer both cut
-   where they are calmest.
+2. **Acceleration veto**: double-support frames where the body's motion energy (sum over
+   joints of squared joint acceleration, positions smoothed over :data:`SMOOTH_SECONDS`)
+   exceeds :data:`VETO_PER_MEDIAN` times the take's median energy are not cut: the body is
+   mid-action. The threshold is relative to the take, so a calm and a frantic performer
+   both cut where they are calmest. Frames whose pose (body frame) is far from the
+   performer's guard (the median calm double-support pose of the take) are not cut either:
+   a held block or a crouch is calm but mid-action. "Far" is beyond the take's median
+   distance of calm double-support poses from the guard, or :data:`GUARD_RMS_PER_HEIGHT`
+   standing heights, whichever is larger. Each remaining stretch of double support is a
+   candidate cut at its centre.
 3. **Support cuts** (running): where the take goes :data:`RUN_GAP_SECONDS` or more without
    any double support while the hips travel (:data:`RUN_SPEED_PER_LEG`), the centre of each single-support phase (one foot down) in that
    stretch is a candidate instead, with no veto: a runner is never still.
@@ -35,14 +40,16 @@ SMOOTH_SECONDS = 0.025
 """Gaussian smoothing of joint positions before differentiating, seconds (sigma)."""
 ENERGY_SMOOTH_SECONDS = 0.03
 """Gaussian smoothing of the energy curve, seconds (sigma)."""
-VETO_PER_MEDIAN = 1.2
-"""A double-support centre is not cut where the energy exceeds this times the take median."""
+VETO_PER_MEDIAN = 0.6
+"""Double-support frames are not cut where the energy exceeds this times the take median."""
+GUARD_RMS_PER_HEIGHT = 0.01
+"""Poses within this RMS distance of the guard (in standing heights) are always near it."""
 RUN_GAP_SECONDS = 0.6
 """Stretches this long without double support are cut at single-support centres, seconds."""
 RUN_SPEED_PER_LEG = 1.5 / 0.9
 """... when the hips travel at least this fast on average over the stretch, leg lengths per
 second (1.5 m/s for a 0.9 m leg), so a boxer bouncing on the spot is not a runner."""
-MIN_ACTION_SECONDS = 0.5
+MIN_ACTION_SECONDS = 0.4
 """Shortest action and smallest spacing of cuts, seconds."""
 MIN_RUN_ACTION_SECONDS = 0.25
 """Smallest spacing of support cuts while running, seconds (a stride is short)."""
@@ -89,12 +96,28 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
 
 
+def near_guard(poses: np.ndarray, candidates: np.ndarray, stand_height: float) -> np.ndarray:
+    """``(F,)`` bool: poses ``(F, J, 3)`` (body frame, metres) near the guard pose.
+
+    The guard is the median of the ``candidates`` poses (calm double support); near is
+    within the median candidate distance or :data:`GUARD_RMS_PER_HEIGHT` standing heights.
+    """
+    if not candidates.any():
+        return np.ones(poses.shape[0], dtype=bool)
+    guard = np.median(poses[candidates], axis=0)
+    distance = np.sqrt(np.mean(np.sum((poses - guard) ** 2, axis=-1), axis=-1))
+    limit = max(float(np.median(distance[candidates])), GUARD_RMS_PER_HEIGHT * stand_height)
+    return distance <= limit
+
+
 def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int = 0,
-                 leg_m: float = 0.9) -> Segmentation:
+                 leg_m: float = 0.9, poses: np.ndarray | None = None,
+                 stand_height: float = 1.7) -> Segmentation:
     """Cut a take into actions: positions ``(F, J, 3)`` metres, ``contacts`` ``(F, 2)`` bool.
 
     ``hips`` is the hips joint index and ``leg_m`` the leg length in metres (for the running
-    test).
+    test); ``poses`` ``(F, J, 3)`` the body-frame poses and ``stand_height`` metres (for the
+    guard test, skipped when ``poses`` is ``None``).
     """
     frame_count = gpos.shape[0]
     energy = motion_energy(gpos, fps)
@@ -104,10 +127,13 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
     single = np.any(contacts, axis=1) & ~double
 
     candidates: dict[int, str] = {}
-    for first, last in runs(double):
-        centre = (first + last) // 2
-        if calm[centre] <= VETO_PER_MEDIAN:
-            candidates[centre] = "doubleSupport"
+    # The double-support phase with its high-acceleration frames taken out: each remaining
+    # calm stretch of double support is cut at its centre.
+    cuttable = double & (calm <= VETO_PER_MEDIAN)
+    if poses is not None:
+        cuttable &= near_guard(poses, cuttable, stand_height)
+    for first, last in runs(cuttable):
+        candidates[(first + last) // 2] = "doubleSupport"
     run_gap = int(round(RUN_GAP_SECONDS * fps))
     hips_speed = np.zeros(frame_count)
     if frame_count > 1:
