@@ -148,6 +148,20 @@ def _add_solve(sub) -> None:
                    help="write the planned (kinematic) motion without contact physics")
     p.add_argument("--usda", action="store_true",
                    help="write the fighter layers as text .usda instead of binary .usdc")
+    crowd = p.add_argument_group("crowd and farm (usdfight.crowd)")
+    crowd.add_argument("--workers", type=int, metavar="N",
+                       help="processes solving fight groups in parallel; 0 uses every core "
+                            "(default: the FightShot's fight:workers)")
+    crowd.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="solve the fight groups on this Dask distributed scheduler (the "
+                            "'dist' extra; dask-jobqueue starts one on SLURM, PBS, SGE, LSF)")
+    crowd.add_argument("--task", metavar="ID",
+                       help="run one farm task of 'usdfight plan-tasks' (writes its work file)")
+    crowd.add_argument("--resume", action="store_true",
+                       help="continue a killed solve from its last completed window")
+    crowd.add_argument("--json-progress", action="store_true",
+                       help="one JSON line per completed window on stdout (frames done, "
+                            "groups, elapsed, estimated remaining)")
     p.set_defaults(run=_run_solve)
 
 
@@ -205,8 +219,15 @@ def _run_solve(args: argparse.Namespace) -> int:
     options = {}
     if "progress" in inspect.signature(plan.solve_bout).parameters:
         options["progress"] = progress
-    result = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count, setup.fps,
-                             setup.seed, **options)
+    from usdfight.crowd import run as crowd_run
+    if crowd_run.crowd_requested(args, setup):
+        result = crowd_run.solve_for_cli(args, setup, out, lambda line: _say(args, line),
+                                         lambda line: print(line, flush=True), progress)
+        if result is None:  # --task: one farm task wrote its work file
+            return EXIT_OK
+    else:
+        result = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count,
+                                 setup.fps, setup.seed, **options)
     progress(setup.frame_count)
     if not args.no_physics:
         result = _simulate_physics(result, setup)
@@ -347,7 +368,120 @@ def _run_synth(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve]  # the _add_<verb> functions, in the order --help lists them
+def _add_plan_tasks(sub) -> None:
+    p = sub.add_parser("plan-tasks", help="describe a crowd solve as farm tasks (tasks.json)",
+                       description="Write the task graph of a crowd solve: one task per shard "
+                                   "of every planning window ('usdfight solve SHOT -o OUT --task "
+                                   "ID'), each depending on the window before, and a final "
+                                   "'usdfight assemble tasks.json'. Submit it with "
+                                   "examples/opencue_submit.py or examples/deadline_submit.py.")
+    p.add_argument("shot", metavar="SHOT", help="the shot stage")
+    p.add_argument("-o", "--output", required=True, metavar="TASKS_JSON",
+                   help="the task graph to write, e.g. farm/tasks.json")
+    p.add_argument("--result", metavar="OUT",
+                   help="the composed result the tasks produce (default: SHOT's name + "
+                        "_solved.usda beside TASKS_JSON)")
+    p.add_argument("--shards", type=int, default=4, metavar="N",
+                   help="tasks per planning window, each solving a share of its fight groups "
+                        "(default 4)")
+    p.add_argument("--frames", metavar="START:END", help="time codes to solve, inclusive")
+    p.add_argument("--seed", type=int, help="seed of every random choice")
+    p.add_argument("--no-physics", action="store_true", help="as for usdfight solve")
+    p.add_argument("--usda", action="store_true", help="as for usdfight solve")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_run_plan_tasks)
+
+
+def _run_plan_tasks(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from usdfight.crowd import run as crowd_run
+    from usdfight.fileio import atomic_write_text
+    from usdfight.usd.shot import parse_frames, read_shot
+
+    tasks_path = Path(args.output).resolve()
+    if tasks_path.suffix != ".json":
+        raise BadUsage(f"-o {args.output}: the task graph is a .json file")
+    if args.shards < 1:
+        raise BadUsage(f"--shards {args.shards}: give at least 1")
+    shot = str(Path(args.shot).resolve())
+    result = Path(args.result).resolve() if args.result else \
+        tasks_path.parent / f"{Path(args.shot).stem}_solved.usda"
+    if result.suffix not in (".usda", ".usdc", ".usd"):
+        raise BadUsage(f"--result {args.result}: the result must be a .usda, .usdc or .usd file")
+    frames = parse_frames(args.frames) if args.frames else None
+    setup = read_shot(args.shot, frames=frames, seed=args.seed)
+    options = []
+    if args.frames:
+        options += ["--frames", args.frames]
+    if args.seed is not None:
+        options += ["--seed", str(args.seed)]
+    if args.no_physics:
+        options.append("--no-physics")
+    if args.usda:
+        options.append("--usda")
+    document = crowd_run.plan_for_cli(setup, shot, str(result), args.shards, options)
+    document["solve_settings"] = {"frames": args.frames, "seed": args.seed,
+                                  "no_physics": bool(args.no_physics), "usda": bool(args.usda)}
+    for task in document["tasks"]:
+        task["command"] = [str(tasks_path) if part == "TASKS_JSON" else part
+                           for part in task["command"]]
+    work = crowd_run.prepare_work_folder(setup, document)
+    atomic_write_text(tasks_path, json.dumps(document, indent=2, sort_keys=True) + "\n")
+    _say(args, f"plan-tasks: {len(document['tasks']) - 1} solve tasks in "
+               f"{len(document['windows'])} windows of {args.shards} shards, then assemble; "
+               f"wrote {tasks_path} (work folder {work})")
+    return EXIT_OK
+
+
+def _add_assemble(sub) -> None:
+    p = sub.add_parser("assemble", help="compose the result of finished farm tasks",
+                       description="Join the work files of every task of a tasks.json into the "
+                                   "solved shot, written as usdfight solve writes it.")
+    p.add_argument("tasks", metavar="TASKS_JSON", help="the task graph of usdfight plan-tasks")
+    p.add_argument("--json", action="store_true",
+                   help="print the per-fighter summary as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_run_assemble)
+
+
+def _run_assemble(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from usdfight.crowd import run as crowd_run
+    from usdfight.errors import UnreadableFile
+    from usdfight.usd.output import write_result
+    from usdfight.usd.shot import parse_frames, read_shot
+
+    try:
+        document = json.loads(Path(args.tasks).read_text())
+        solve_settings = document["solve_settings"]
+        shot, out = document["shot"], Path(document["output"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise UnreadableFile(f"{args.tasks}: not a tasks.json of usdfight plan-tasks ({exc}); "
+                             "run usdfight plan-tasks again") from exc
+    frames_text, seed = solve_settings.get("frames"), solve_settings.get("seed")
+    setup = read_shot(shot, frames=parse_frames(frames_text) if frames_text else None, seed=seed)
+    _say(args, f"assemble: {len(document['windows'])} windows of {document['shards']} shards")
+    result = crowd_run.assemble_for_cli(setup, document)
+    if not solve_settings.get("no_physics"):
+        result = _simulate_physics(result, setup)
+    command = ["solve", shot, *document.get("solve_options", [])]
+    suffix = ".usda" if solve_settings.get("usda") else ".usdc"
+    written = write_result(out, shot, setup, result,
+                           {"command": command, "input_hash": setup.input_hash,
+                            "seed": setup.seed}, fighter_suffix=suffix)
+    _say(args, f"assemble: wrote {out} ({len(written)} files, {len(result.events)} events)")
+    if args.json:
+        print(json.dumps({"output": str(out), "seed": setup.seed,
+                          "fighters": {m.fighter: m.summary for m in result.motions},
+                          "events": len(result.events)}, indent=2, sort_keys=True, default=str))
+    return EXIT_OK
+
+
+_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve, _add_plan_tasks, _add_assemble]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -106,11 +106,12 @@ class WindowProgress:
 
 
 def fingerprint(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
-                settings: CrowdSettings) -> str:
-    """SHA-256 of everything that decides a crowd result (fighters, libraries, settings):
-    a work folder made for another input is never resumed."""
+                settings: CrowdSettings, salt: str = "") -> str:
+    """SHA-256 of everything that decides a crowd result (fighters, libraries, settings, and
+    ``salt``: say the input hash and frame range): a work folder made for another input is
+    never resumed."""
     digest = hashlib.sha256()
-    digest.update(f"usdfight-crowd-{WORK_FORMAT}".encode())
+    digest.update(f"usdfight-crowd-{WORK_FORMAT}:{salt}".encode())
     digest.update(pickle.dumps((sorted(fighters, key=lambda f: f.path), settings), protocol=4))
     for key in sorted(libraries):
         library = libraries[key]
@@ -293,14 +294,16 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
                 settings: CrowdSettings, work_dir: str | Path | None = None,
                 workers: int = 1, scheduler: str | None = None, resume: bool = False,
                 progress: Callable[[WindowProgress], None] | None = None,
-                solver: Solver | None = None, keep_work: bool = False) -> records.BoutResult:
+                solver: Solver | None = None, keep_work: bool = False,
+                salt: str = "") -> records.BoutResult:
     """Solve a crowd shot window by window; returns one BoutResult over the whole shot.
 
     ``workers`` is the process count (1: this process; 0: every core); ``scheduler`` a Dask
     scheduler address (``tcp://host:port``) that takes over from the pool; ``work_dir``
     keeps the completed windows (required for ``resume``), removed at the end unless
     ``keep_work``; ``progress`` hears every completed window; ``solver`` replaces
-    :func:`usdfight.plan.solve_bout` (same signature).
+    :func:`usdfight.plan.solve_bout` (same signature); ``salt`` joins the work folder's
+    fingerprint (the input hash and frame range, say).
     """
     from usdfight.crowd.parallel import TaskRunner
 
@@ -311,7 +314,7 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
     windows = settings.windows()
     folder = None
     if work_dir is not None:
-        folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings))
+        folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings, salt))
         folder.start(fresh=not resume, extra={"windows": len(windows)})
     elif resume:
         raise BadInput("--resume needs a work folder (the solve's output folder)")
