@@ -136,7 +136,7 @@ def write_solved_stage(path: Path, frames: int = 16) -> Path:
     # 6 m back along -Y (Z-up), 1.5 m up, looking along +Y: rotate +90 degrees about X.
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, -600.0, 150.0))
     camera.AddRotateXOp().Set(90.0)
-    camera.CreateFocalLengthAttr(35.0)
+    camera.CreateFocalLengthAttr(24.0)
     camera.CreateFocusDistanceAttr(600.0)
     stage.GetRootLayer().Save()
     return path

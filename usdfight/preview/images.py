@@ -4,7 +4,8 @@ Every file is written atomically (to a temporary beside the target, then renamed
 files are named from the shot's time codes, ``preview.1001.png``. EXR frames hold linear
 half-float RGB (the rendered sRGB decoded) with ZIP compression and carry the shot name,
 frame (time code) and tool version in their header as ``usdfight:shot``, ``usdfight:frame``
-and ``usdfight:version`` (and ``Software``); PNG frames carry the same as text chunks.
+and ``usdfight:version`` (and ``Software``); PNG frames carry the same as text chunks (the
+frame as a string there, ``"1001"``, since PNG text holds strings only).
 """
 
 from __future__ import annotations
@@ -53,7 +54,9 @@ def write_png(path: str | os.PathLike, image: np.ndarray,
     image = np.ascontiguousarray(image, dtype=np.uint8)
     spec = oiio.ImageSpec(image.shape[1], image.shape[0], image.shape[2], oiio.UINT8)
     spec.attribute("png:compressionLevel", PNG_COMPRESSION)
-    _set_attributes(spec, metadata)
+    # PNG text chunks hold strings only: OpenImageIO drops numeric attributes there.
+    _set_attributes(spec, {key: value if isinstance(value, str) else f"{value:g}"
+                           for key, value in (metadata or {}).items()})
     return _write(path, spec, image)
 
 

@@ -257,8 +257,9 @@ class FrameRenderer:
 
     # --- per frame -----------------------------------------------------------------------
 
-    def pose(self, frame: int) -> None:
-        """Move every actor to frame index ``frame`` (0-based) without rendering."""
+    def pose(self, frame: int, move_camera: bool = True) -> None:
+        """Move every actor (and, with ``move_camera``, the camera) to frame index ``frame``
+        (0-based) without rendering."""
         shot, annotations = self.shot, self.annotations
         for i, fighter in enumerate(shot.fighters):
             start, end = fighter.capsule_ends(frame)
@@ -272,6 +273,14 @@ class FrameRenderer:
             self._fighter_actors[i].GetProperty().SetColor(*colour)
         self._pose_shadows(frame)
         self._pose_bursts(frame)
+        if move_camera:
+            self._pose_camera(frame)
+        if self.overlay:
+            self._pose_overlay(frame)
+            for label in self._labels:  # labels follow the shot camera only
+                label.SetVisibility(label.GetVisibility() and move_camera)
+
+    def _pose_camera(self, frame: int) -> None:
         camera = self.camera
         vtk_camera = self._plotter.camera
         vtk_camera.SetPosition(*camera.position[frame])
@@ -280,8 +289,6 @@ class FrameRenderer:
         vtk_camera.SetViewAngle(float(camera.fov_deg[frame]))
         distance = float(np.linalg.norm(camera.target[frame] - camera.position[frame]))
         vtk_camera.SetClippingRange(max(0.05, distance / 100.0), distance * 20.0 + 50.0)
-        if self.overlay:
-            self._pose_overlay(frame)
 
     def _pose_shadows(self, frame: int) -> None:
         """Darken the floor under each fighter: a soft blob, fainter when the body is higher.

@@ -92,7 +92,7 @@ def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, prim: Usd.Prim,
         raise MalformedStage(f"{path}: fighter {prim.GetPath()} has no Skeleton below it; the "
                              "solved fighter layer adds one with its SkelAnimation")
     query = cache.GetSkelQuery(UsdSkel.Skeleton(skeleton_prim))
-    if not query or not query.IsValid():
+    if not query:
         raise MalformedStage(f"{path}: Skeleton {skeleton_prim.GetPath()} of fighter "
                              f"{prim.GetPath()} is invalid (check its joints and transforms)")
     tokens = [str(token) for token in query.GetJointOrder()]
