@@ -481,7 +481,108 @@ def _run_assemble(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve, _add_plan_tasks, _add_assemble]  # the _add_<verb> functions, in the order --help lists them
+def _add_preview(sub) -> None:
+    p = sub.add_parser("preview", help="render a solved shot to frames, a contact sheet, a movie",
+                       description="Render a solved shot (out/shot_solved.usda) off-screen with "
+                                   "pyvista: capsule bodies coloured by team, a floor with "
+                                   "contact shadows, a camera framing the fight (or --camera), "
+                                   "names, actions, damage and hit flashes. Frames are written "
+                                   "with OpenImageIO as DIR/preview.<timecode>.png.")
+    p.add_argument("solved", metavar="SOLVED", help="the solved shot (shot_solved.usda)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder for the frames (created when missing)")
+    p.add_argument("--frames", metavar="START:END",
+                   help="time codes to render, inclusive (default: the shot's range)")
+    p.add_argument("--size", default="960x540", metavar="WxH",
+                   help="image size in pixels (default 960x540)")
+    p.add_argument("--every", type=int, default=1, metavar="N",
+                   help="render every N-th frame (default 1)")
+    p.add_argument("--exr", action="store_true",
+                   help="write half-float EXR frames (linear, shot/frame/version in the "
+                        "header) instead of PNG")
+    p.add_argument("--contact-sheet", metavar="SHEET", help="also write a contact sheet image")
+    p.add_argument("--sheet-frames", type=int, default=12, metavar="N",
+                   help="frames on the contact sheet, spread evenly (default 12)")
+    p.add_argument("--mp4", metavar="MOVIE",
+                   help="also write an H.264 movie (needs: pip install 'usdfight[video]')")
+    p.add_argument("--camera", metavar="PATH",
+                   help="render through this UsdGeom.Camera prim, e.g. /World/Cam")
+    p.add_argument("--no-overlay", action="store_true",
+                   help="leave out names, actions, damage and the frame caption")
+    p.add_argument("--show", action="store_true",
+                   help="open an interactive window (play, pause, scrub) instead of writing "
+                        "frames; needs a display")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=_run_preview)
+
+
+def _preview_progress(args: argparse.Namespace):
+    """A callback taking (frames done, total): a bar on a terminal, else a line per 10 %."""
+    state = {"tenth": 0}
+
+    def report(done: int, total: int) -> None:
+        if getattr(args, "quiet", False):
+            return
+        if sys.stderr.isatty():
+            width = 30
+            filled = int(width * done / max(total, 1))
+            print(f"\rpreview [{'#' * filled}{'.' * (width - filled)}] {done}/{total} frames",
+                  end="" if done < total else "\n", file=sys.stderr, flush=True)
+            return
+        while state["tenth"] < 10 and done * 10 >= (state["tenth"] + 1) * total:
+            state["tenth"] += 1
+            print(f"preview: {done}/{total} frames", file=sys.stderr, flush=True)
+
+    return report
+
+
+def _run_preview(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from usdfight.preview.dailies import PreviewOptions, parse_size, render_preview
+    from usdfight.usd.shot import parse_frames
+
+    options = PreviewOptions(
+        output_dir=Path(args.output),
+        frames=parse_frames(args.frames) if args.frames else None,
+        every=args.every, size=parse_size(args.size), exr=args.exr,
+        contact_sheet=Path(args.contact_sheet) if args.contact_sheet else None,
+        sheet_frames=args.sheet_frames, mp4=Path(args.mp4) if args.mp4 else None,
+        camera=args.camera, overlay=not args.no_overlay)
+    if args.every < 1:
+        raise BadUsage(f"--every {args.every}: give a whole number of frames, 1 or more")
+    if args.show:
+        from usdfight.preview.viewer import require_display
+
+        require_display()
+    if options.mp4 is not None:
+        from usdfight.preview.movie import require_video
+
+        require_video(options.mp4)
+    from usdfight.usd.solved import read_solved
+
+    _say(args, f"preview: reading {args.solved}")
+    shot = read_solved(args.solved, camera=options.camera, frames=options.frames)
+    if args.show:
+        from usdfight.preview.viewer import show
+
+        show(shot, options.size)
+        return EXIT_OK
+    _say(args, f"preview: {len(shot.fighters)} fighters, {shot.frame_count} frames, "
+               f"camera {shot.camera.name if shot.camera else 'auto'}, "
+               f"{options.size[0]}x{options.size[1]}")
+    outputs = render_preview(shot, options, _preview_progress(args))
+    rate = len(outputs.frames) / outputs.seconds if outputs.seconds > 0 else 0.0
+    _say(args, f"preview: wrote {len(outputs.frames)} frames to {options.output_dir} "
+               f"({rate:.1f} frames/s)")
+    if outputs.contact_sheet:
+        _say(args, f"preview: wrote {outputs.contact_sheet}")
+    if outputs.movie:
+        _say(args, f"preview: wrote {outputs.movie}")
+    return EXIT_OK
+
+
+_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve, _add_plan_tasks, _add_assemble, _add_preview]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -40,7 +40,7 @@ def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720)) -> None:
     state = {"frame": 0, "playing": True, "follow": True}
 
     def go_to(value: float) -> None:
-        state["frame"] = int(round(min(max(value, 0), last)))
+        state["frame"] = round(min(max(value, 0), last))
         renderer.pose(state["frame"], move_camera=state["follow"])
         plotter.render()
 
