@@ -189,3 +189,26 @@ def test_a_z_up_centimetre_shot_at_24_fps_solves_fighters_of_full_size(tmp_path,
     world = np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(1001)))[:, 3, :3]
     assert world[0] == pytest.approx([-55.0, 0.0, 87.0], abs=5.0)  # hips, centimetres, Z up
     assert 140.0 < world[:, 2].max() < 190.0  # the head is a head's height above the floor
+
+
+COMMITTED_SHOTS = sorted(str(p.relative_to(REPO)) for p in (REPO / "stages").glob("*/*.usda")
+                         if p.parent.name in ("demo", "scenarios"))
+
+
+@pytest.mark.parametrize("shot", COMMITTED_SHOTS)
+def test_committed_shots_read_with_their_units_and_validate(shot):
+    path = REPO / shot
+    wanted = {line.split("@")[1] for line in path.read_text().splitlines() if ".usdc@" in line}
+    missing = [name for name in wanted if not (path.parent / name).is_file()]
+    if missing:
+        pytest.skip(f"sample libraries not generated yet: {', '.join(missing)}")
+    setup = read_shot(path)
+    assert len(setup.fighters) >= 2
+    assert all(f.style.depth >= 1 for f in setup.fighters)
+    stage = Usd.Stage.Open(str(path))
+    assert usd_validation_problems(stage) == []
+    if "film" in shot:
+        assert (setup.up_axis, setup.metres_per_unit, setup.fps, setup.start) == (
+            "Z", 0.01, 24.0, 1001.0)
+    if "path" in shot:
+        assert all(f.path_points is not None and len(f.path_points) == 5 for f in setup.fighters)
