@@ -77,7 +77,7 @@ def library(name: str = "boxer", speed: float = 1.0, with_reactions: bool = True
     index = 0
     for _ in range(repeats):
         for spec in specs:
-            (label_name, kind, label, frames, dx, dz, turn, height, direction, rng, effector,
+            (_, kind, label, frames, dx, dz, turn, height, direction, rng, effector,
              hit, protect) = spec
             frames = max(int(round(frames / speed)), 4)
             hit_frame = int(round(hit / speed)) if hit >= 0 else -1

@@ -5,9 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import plan_fixtures as pf
 import pytest
 
-import plan_fixtures as pf
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
 from usdfight.plan import solve_bout

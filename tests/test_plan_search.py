@@ -6,12 +6,21 @@ import dataclasses
 import math
 
 import numpy as np
+import plan_fixtures as pf
 import pytest
 
-import plan_fixtures as pf
 from usdfight.plan.bout import make_context
-from usdfight.plan.search import (Avatar, Searcher, State, best_index, child, critical_leaves,
-                                  expand, next_chooser, tree_value)
+from usdfight.plan.search import (
+    Avatar,
+    Searcher,
+    State,
+    best_index,
+    child,
+    critical_leaves,
+    expand,
+    next_chooser,
+    tree_value,
+)
 
 
 @pytest.fixture(scope="module")

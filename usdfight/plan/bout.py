@@ -21,8 +21,17 @@ import numpy as np
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
 from usdfight.plan.features import ActionTable, build_action_table, counter_matrix
-from usdfight.plan.search import (REPETITION_WINDOW, TIME_EPS, Avatar, Context, Searcher, State,
-                                  Stats, best_index, child, expand, is_terminal)
+from usdfight.plan.search import (
+    REPETITION_WINDOW,
+    TIME_EPS,
+    Avatar,
+    Context,
+    Searcher,
+    State,
+    Stats,
+    child,
+    expand,
+)
 from usdfight.plan.synthesis import Segment, synthesize
 from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
 
@@ -30,6 +39,10 @@ log = logging.getLogger(__name__)
 
 MAX_DEPTH = 8
 """Deepest search a style may ask for, plies."""
+DEFAULT_BEAM = 10
+"""Default plausibility beam (choices expanded per node with two or more plies below it):
+full width costs ``b ** (depth / 2)`` expansions of ``b`` choices each, and a paper-sized
+library has ``b`` of several hundred, so depth 4 is out of reach without it."""
 MIN_START_DISTANCE = 0.3
 """Fighters starting closer than this overlap, metres."""
 
@@ -49,6 +62,18 @@ def _table(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> ActionTable
         _TABLE_CACHE.clear()
     _TABLE_CACHE[key] = (own, borrowed, table)
     return table
+
+
+def _counters(attacker: ActionTable, defender: ActionTable,
+              libraries: dict[str, MotionLibrary]):
+    """The counter matrix between two tables, computed once per pair of table objects."""
+    key = ("counters", id(attacker), id(defender))
+    entry = _TABLE_CACHE.get(key)
+    if entry is not None and entry[0] is attacker and entry[1] is defender:
+        return entry[2]
+    matrix = counter_matrix(attacker, defender, libraries)
+    _TABLE_CACHE[key] = (attacker, defender, matrix)
+    return matrix
 
 
 def _validate(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
@@ -109,6 +134,10 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
     is the standard deviation of the root values (so T is in units of their spread), and the
     draw is a Russian roulette on ``rng`` (paper section 8).
     """
+    searched = np.isfinite(values)
+    if not searched.all():
+        keep = np.flatnonzero(searched)
+        return int(keep[select(values[keep], candidates[keep], temperature, rng)])
     top = values.max()
     if temperature <= 0 or len(values) == 1:
         tied = np.flatnonzero(values >= top)
@@ -125,11 +154,14 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
 
 
 def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
-                 frame_count: int, fps: float) -> Context:
+                 frame_count: int, fps: float, beam: int | None = None) -> Context:
     """Validate the inputs and build the search context (tables, counters, teams, horizon)."""
     _validate(fighters, libraries, frame_count, fps)
     tables = [_table(f, libraries) for f in fighters]
-    chase = not any(t.has_attacks for t in tables)
+    # A chase (paper Table 1): some fighter cannot score by hitting (its damage-given weights
+    # are zero): it is a runaway, the others chase it, and catching replaces hitting.
+    runaways = [f.style.wd_plus_short == 0 and f.style.wd_plus_long == 0 for f in fighters]
+    chase = any(runaways)
     if not chase:
         for fighter, table in zip(fighters, tables):
             if not table.has_attacks:
@@ -150,8 +182,8 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
     counters = {}
     for i in range(len(fighters)):
         for j in opponents[i]:
-            counters[(i, j)] = counter_matrix(tables[i], tables[j], libraries)
-            counters[(j, i)] = counter_matrix(tables[j], tables[i], libraries)
+            counters[(i, j)] = _counters(tables[i], tables[j], libraries)
+            counters[(j, i)] = _counters(tables[j], tables[i], libraries)
     horizon = (frame_count - 1) / fps if frame_count > 1 else 1.0 / fps
     ctx = Context(paths=paths, tables=tables, styles=[f.style for f in fighters],
                   teams=[f.team for f in fighters], counters=counters, horizon=horizon,
@@ -159,14 +191,14 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
                   checkpoints=[None if f.path_points is None else np.asarray(f.path_points, float)
                                for f in fighters],
                   chase=chase,
-                  chasers=tuple(chase and (f.style.wd_plus_short > 0 or f.style.wd_plus_long > 0)
-                                for f in fighters),
-                  root_uses=[np.zeros(t.size, dtype=int) for t in tables])
+                  chasers=tuple(chase and not runaway for runaway in runaways),
+                  root_uses=[np.zeros(t.size, dtype=int) for t in tables], beam=beam)
     return ctx
 
 
 def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
-               fps: float, seed: int, budget_nodes: int | None = None) -> BoutResult:
+               fps: float, seed: int, budget_nodes: int | None = None,
+               beam: int | None = DEFAULT_BEAM) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -174,8 +206,11 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     statistics (decisions, nodes, leaves per decision, share pruned). The same inputs and
     seed give identical arrays. ``budget_nodes`` caps the expansions of one decision: a
     decision that would exceed it raises :class:`SearchTooLarge` naming the fighter.
+    ``beam`` is the plausibility beam: every node with two or more plies below it, the root
+    included, expands only its ``beam`` best choices by immediate edge value; the last ply
+    always evaluates every unpruned choice; ``None`` searches full width.
     """
-    ctx = make_context(fighters, libraries, frame_count, fps)
+    ctx = make_context(fighters, libraries, frame_count, fps, beam=beam)
     tables = ctx.tables
     paths = ctx.paths
     horizon = ctx.horizon

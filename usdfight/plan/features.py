@@ -277,22 +277,39 @@ def counter_matrix(attacker: ActionTable, defender: ActionTable,
     defense_index = {a.name: i for i, a in enumerate(defender.actions) if a.kind == "defense"}
     eff = np.zeros((attacker.size, defender.size))
     window = np.zeros((attacker.size, defender.size, 2))
-    for row in rows:
+    expert = np.zeros((attacker.size, defender.size), dtype=bool)
+    # Expert rows override automatic ones for the pairs they cover (as the composed table
+    # of usdfight.analysis.counters does); several rows on one pair keep the largest
+    # effectiveness over the union of their windows.
+    for row in sorted(rows, key=lambda r: r.source != "expert"):
+        is_expert = row.source == "expert"
         names = set(row.attacks)
         signatures = {(own_by_name[n].label, own_by_name[n].height, own_by_name[n].direction)
                       for n in row.attacks if n in own_by_name}
         defenses = [defense_index[n] for n in row.defenses if n in defense_index]
         if not defenses:
             continue
-        for a, (key, _), in zip(range(attacker.size), attacker.sources):
+        for a, (key, _) in enumerate(attacker.sources):
             attack = attacker.actions[a]
             if attack.kind != "attack":
                 continue
             same_library = key == home
-            if (same_library and attack.name in names) or (
-                    not same_library and (attack.label, attack.height, attack.direction) in signatures):
-                for d in defenses:
-                    if row.effectiveness > eff[a, d]:
-                        eff[a, d] = row.effectiveness
+            if not ((same_library and attack.name in names) or (
+                    not same_library and (attack.label, attack.height, attack.direction)
+                    in signatures)):
+                continue
+            for d in defenses:
+                if expert[a, d] and not is_expert:
+                    continue
+                if is_expert:
+                    if not expert[a, d]:
+                        eff[a, d] = 0.0
                         window[a, d] = row.window
+                    expert[a, d] = True
+                if eff[a, d] == 0.0:
+                    window[a, d] = row.window
+                else:
+                    window[a, d] = (min(window[a, d, 0], row.window[0]),
+                                    max(window[a, d, 1], row.window[1]))
+                eff[a, d] = max(eff[a, d], row.effectiveness)
     return CounterMatrix(effectiveness=eff, window=window)

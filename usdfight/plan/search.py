@@ -42,8 +42,9 @@ CATCH_DISTANCE = 0.15
 """A chaser's hand within this distance of the runaway's torso axis catches it, metres."""
 CATCH_DAMAGE = 10.0
 """Damage-equivalent of a catch (like a strong strike at 10 m/s)."""
-REACH_SLACK = 0.35
-"""An attack is out of reach when the opponent is farther than its reach plus this, metres."""
+REACH_SLACK = 0.3
+"""An attack is out of reach when, at its hit time, its effector would miss the opponent's
+body by more than this (the opponent may still step in), metres."""
 PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
 CHECKPOINT_RADIUS = 0.5
@@ -99,10 +100,14 @@ class Context:
     """Per avatar, the avatars it fights (explicit opponents, else every other team's)."""
     checkpoints: list[np.ndarray | None]
     chase: bool = False
-    """True when no avatar can attack: a chase, where catching replaces hitting."""
+    """True when some avatar cannot score by hitting (a runaway): catching replaces hitting,
+    and attacks are played as plain moves."""
     chasers: tuple[bool, ...] = ()
     root_uses: list[np.ndarray] = field(default_factory=list)
     """Per avatar, uses of each action in the last 10 s before the current decision."""
+    beam: int | None = None
+    """Plausibility beam: a node with two or more plies left below it expands only its
+    ``beam`` best choices by immediate edge value (``None``: every unpruned choice)."""
 
 
 @dataclass(frozen=True)
@@ -253,7 +258,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     end = t_end.copy()
     # (i) the chooser's attacks against the target's known action.
     kind = table.kind[cand]
-    own_hit = np.where(kind == ATTACK, t + table.hit_time[cand], math.inf)
+    striking = (kind == ATTACK) & (not ctx.chase)
+    own_hit = np.where(striking, t + table.hit_time[cand], math.inf)
     own_resolved = own_hit < opp.end - TIME_EPS
     own_lands = np.zeros(m, dtype=bool)
     own_damage = np.zeros(m)
@@ -332,7 +338,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     caught = np.zeros(m, dtype=bool)
     catch_time = np.full(m, math.inf)
     if ctx.chase and not state.caught:
-        caught, catch_time, catcher_plus, victim = _catches(ctx, state, chooser, target, cand,
+        caught, catch_time = _catches(ctx, state, chooser, target, cand,
                                                             dur, x0, z0, h0)
         if caught.any():
             if ctx.chasers[chooser]:
@@ -343,10 +349,15 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     # Pruning of implausible choices (never of forced edges), unless nothing is left.
     if prune and not forced and m > 1:
         keep = np.ones(m, dtype=bool)
-        if table.has_attacks:
-            ax, az, _ = position_at(opp_table, opp, np.where(np.isfinite(own_hit), own_hit, t))
-            far = np.hypot(ax - x0, az - z0) > table.reach[cand] + REACH_SLACK
-            keep &= ~((kind == ATTACK) & far)
+        if not ctx.chase:
+            # Out of reach: at its hit time the effector would be farther than the slack from
+            # the opponent's body (where its known motion, or its last pose, puts it).
+            attacking = np.flatnonzero(kind == ATTACK)
+            if len(attacking):
+                fist = _world_from(table.effector_at_hit[cand[attacking]], x0, z0, h0)
+                hips, head = torso_at(opp_table, opp, own_hit[attacking])
+                gap = segment_distance(fist, hips, head) - BODY_RADIUS
+                keep[attacking[gap > REACH_SLACK]] = False
             threatened = any(
                 state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
                 and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
@@ -404,7 +415,7 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
     times = t + dur[:, None] * fractions[None, :]
     covered = times <= opp.end + TIME_EPS
     if ctx.chasers[chooser] == ctx.chasers[target]:
-        return (np.zeros(len(cand), dtype=bool), np.full(len(cand), math.inf), 0.0, target)
+        return np.zeros(len(cand), dtype=bool), np.full(len(cand), math.inf)
     if ctx.chasers[chooser]:
         hands = _world_from(table.hands[cand], x0, z0, h0)
         hips, head = torso_at(opp_table, opp, times)
@@ -422,7 +433,7 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
     hit = (dist <= CATCH_DISTANCE) & covered
     caught = hit.any(axis=1)
     first = np.where(caught, times[np.arange(len(cand)), np.argmax(hit, axis=1)], math.inf)
-    return caught, first, 0.0, target
+    return caught, first
 
 
 def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTable,
@@ -554,6 +565,19 @@ def is_terminal(ctx: Context, state: State) -> bool:
     return state.caught or min(a.end for a in state.avatars) >= ctx.horizon - TIME_EPS
 
 
+def expanded_children(ctx: Context, exp: Expansion, values: np.ndarray, maximising: bool,
+                      depth: int) -> np.ndarray:
+    """Indices of the children a node expands, best first by their path value.
+
+    With ``ctx.beam`` set and ``depth >= 2`` plies left, only the ``beam`` best are kept
+    (ties to the lower action index), so every algorithm searches the very same tree.
+    """
+    order = np.argsort(-values if maximising else values, kind="stable")
+    if ctx.beam is not None and depth >= 2 and len(order) > ctx.beam:
+        order = order[:ctx.beam]
+    return order
+
+
 class Searcher:
     """Min-max and alpha-beta over the temporal-expansion tree of one decision."""
 
@@ -574,9 +598,11 @@ class Searcher:
         chooser = next_chooser(self.ctx, state, self.root)
         exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
         self.stats.nodes += 1
-        values = [self.minimax(child(self.ctx, state, exp, k), depth - 1, path + exp.value[k])
-                  for k in range(len(exp.candidates))]
-        return max(values) if self._maximising(chooser) else min(values)
+        maximising = self._maximising(chooser)
+        kept = np.sort(expanded_children(self.ctx, exp, path + exp.value, maximising, depth))
+        values = [self.minimax(child(self.ctx, state, exp, int(k)), depth - 1,
+                               float(path + exp.value[k])) for k in kept]
+        return max(values) if maximising else min(values)
 
     def alphabeta(self, state: State, depth: int, alpha: float, beta: float,
                   path: float = 0.0) -> float:
@@ -594,8 +620,8 @@ class Searcher:
         self.stats.nodes += 1
         maximising = self._maximising(chooser)
         values = path + exp.value
-        order = np.argsort(-values if maximising else values, kind="stable")
-        if depth == 1 or not _any_children(self.ctx, exp):
+        order = expanded_children(self.ctx, exp, values, maximising, depth)
+        if depth == 1:
             if maximising:
                 cut = np.flatnonzero(values[order] >= beta)
             else:
@@ -608,10 +634,8 @@ class Searcher:
             for k in order:
                 v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
                                    float(values[k]))
-                if v > best:
-                    best = v
-                if best > alpha:
-                    alpha = best
+                best = max(best, v)
+                alpha = max(alpha, best)
                 if alpha >= beta:
                     break
             return best
@@ -619,10 +643,8 @@ class Searcher:
         for k in order:
             v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
                                float(values[k]))
-            if v < best:
-                best = v
-            if best < beta:
-                beta = best
+            best = min(best, v)
+            beta = min(beta, best)
             if alpha >= beta:
                 break
         return best
@@ -639,10 +661,10 @@ class Searcher:
         if depth <= 1:
             self.stats.leaves += len(values)
             return exp, values
-        order = np.argsort(-values, kind="stable")
+        order = expanded_children(self.ctx, exp, values, True, depth)
         best = -math.inf
         out = np.full(len(values), -math.inf)
-        for k in order:
+        for k in (np.sort(order) if not use_alphabeta else order):
             sub = child(self.ctx, state, exp, int(k))
             if not use_alphabeta:
                 v = self.minimax(sub, depth - 1, float(values[k]))
@@ -668,8 +690,9 @@ class Searcher:
         if depth == 1:
             children = [float(v) for v in values]
         else:
-            children = [self.tree(child(self.ctx, state, exp, k), depth - 1, float(values[k]))
-                        for k in range(len(exp.candidates))]
+            kept = np.sort(expanded_children(self.ctx, exp, values, maximising, depth))
+            children = [self.tree(child(self.ctx, state, exp, int(k)), depth - 1,
+                                  float(values[k])) for k in kept]
         scores = [c if isinstance(c, float) else c[2] for c in children]
         return (maximising, children, max(scores) if maximising else min(scores))
 
@@ -715,11 +738,6 @@ def critical_leaves(node) -> float:
         if tree_value(c) == v:
             best = min(best, critical_leaves(c) + total - others[i])
     return best
-
-
-def _any_children(ctx: Context, exp: Expansion) -> bool:
-    """Always true; kept as the hook where a node could be known to have only leaves."""
-    return True
 
 
 def best_index(exp: Expansion, values: np.ndarray) -> int:
