@@ -37,7 +37,7 @@ from usdfight.errors import BadInput, BadUsage
 
 TASKS_FORMAT = 1
 """Version of the tasks.json document."""
-_TASK_ID = re.compile(r"^w(\d{4})s(\d{2})$")
+_TASK_ID = re.compile(r"^w(\d{4})s(\d{1,2})$")
 
 
 def task_id(window: int, shard: int) -> str:
@@ -46,7 +46,8 @@ def task_id(window: int, shard: int) -> str:
 
 
 def parse_task_id(text: str) -> tuple[int, int]:
-    """``(window, shard)`` of a task id; raises :class:`BadUsage` for anything else."""
+    """``(window, shard)`` of a task id (the shard may be unpadded, as farm frame tokens
+    expand: ``w0003s1``); raises :class:`BadUsage` for anything else."""
     match = _TASK_ID.match(text)
     if not match:
         raise BadUsage(f"--task {text!r}: expected an id such as w0003s01 from tasks.json")
