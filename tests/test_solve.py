@@ -104,7 +104,7 @@ def test_solve_writes_a_valid_animated_shot_and_the_json_summary(tmp_path, libra
     shot = author_shot(tmp_path / "shot.usda", libraries)
     before = shot.read_bytes()
     out = tmp_path / "out" / "shot_solved.usda"
-    code = cli.main(["solve", str(shot), "-o", str(out), "--json", "--no-physics"])
+    code = cli.main(["solve", str(shot), "-o", str(out), "--json"])  # physics on by default
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads(captured.out)

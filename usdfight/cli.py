@@ -254,17 +254,13 @@ def _run_solve(args: argparse.Namespace) -> int:
 
 
 def _simulate_physics(result, setup):
-    """Contact physics over the planned bout when :mod:`usdfight.physics.simulate` exists."""
-    try:
-        from usdfight.physics import simulate
-    except ImportError:
-        simulate = None
-    simulate_bout = getattr(simulate, "simulate_bout", None)
-    if simulate_bout is None:
-        logging.getLogger(__name__).info("contact physics is not in this build; writing the "
-                                         "planned motion")
-        return result
-    return simulate_bout(result, setup.fighters, setup.libraries)
+    """The planned bout made physical (paper section 6): contact physics over the motions."""
+    import dataclasses
+
+    from usdfight.physics.solver import simulate
+
+    motions = simulate(result.motions, result.events, result.fps)
+    return dataclasses.replace(result, motions=motions)
 
 
 def _add_ingest(sub) -> None:
