@@ -117,8 +117,8 @@ def _soft_reach(distance: np.ndarray, lengths: tuple[float, float]) -> np.ndarra
     """Distances squashed smoothly into the reachable band of a two-bone chain."""
     upper, lower = lengths
     longest = upper + lower
-    knee = 0.92 * longest
-    span = 0.995 * longest - knee
+    knee = 0.97 * longest
+    span = 0.998 * longest - knee
     squashed = np.where(distance > knee, knee + span * np.tanh((distance - knee) / span), distance)
     shortest = np.sqrt(upper ** 2 + lower ** 2 - 2 * upper * lower * np.cos(np.pi - MAX_FLEXION))
     return np.maximum(squashed, shortest * 1.02)
@@ -202,8 +202,14 @@ def solve_clip(skeleton: Skeleton, performance: Performance, fps: float, name: s
                                      performance.foot_pitch[:, k])
         place(f"{side}UpLeg", np.eye(3))
         hip_joint = gpos[:, idx[f"{side}UpLeg"]]
-        thigh, shin, normal = _two_bone(hip_joint, ankle, performance.knee_poles[:, k],
-                                        LEG_LENGTHS)
+        # A leg reaching forward (a kick) bends with the knee up, not toward the reach.
+        reach = ankle - hip_joint
+        reach /= np.maximum(np.linalg.norm(reach, axis=-1, keepdims=True), 1e-9)
+        pole = performance.knee_poles[:, k]
+        pole = pole / np.linalg.norm(pole, axis=-1, keepdims=True)
+        forwardness = np.maximum(np.sum(reach * pole, axis=-1, keepdims=True), 0.0)
+        pole = pole + 1.5 * forwardness * np.array([0.0, 1.0, 0.0])
+        thigh, shin, normal = _two_bone(hip_joint, ankle, pole, LEG_LENGTHS)
         rest = _frame(np.array([0.0, -1.0, 0.0]), np.array([-1.0, 0.0, 0.0]))
         place_global(f"{side}UpLeg", _frame(thigh, normal) @ rest.T)
         place_global(f"{side}Leg", _frame(shin, normal) @ rest.T)

@@ -80,12 +80,12 @@ class Style:
 
 
 STYLES = {
-    "energetic": Style("energetic", 1.0, 1.0, 0.90, 0.0, (0.08, 0.22), 0.30, 1.6, {
+    "energetic": Style("energetic", 1.0, 1.0, 0.93, 0.0, (0.08, 0.22), 0.30, 1.6, {
         "jab": 14, "straight": 11, "hook": 8, "uppercut": 5, "front_kick": 2, "round_kick": 2,
         "parry": 2, "block": 1.5, "duck": 1.5, "sway": 1, "slip": 2,
         "step": 5, "turn": 1, "bounce": 3,
         "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}),
-    "tired": Style("tired", 0.70, 1.45, 0.93, 0.12, (0.45, 1.30), 0.0, 2.0, {
+    "tired": Style("tired", 0.70, 1.45, 0.95, 0.12, (0.45, 1.30), 0.0, 2.0, {
         "jab": 9, "straight": 7, "hook": 5, "uppercut": 3,
         "parry": 3, "block": 3, "duck": 1.5, "sway": 1.5, "slip": 2,
         "step": 6, "turn": 1.2, "bounce": 1,
@@ -214,7 +214,7 @@ class _Author:
         target = np.array([-side * 0.02, (0.45 if high else 0.20) + self.uniform(-0.04, 0.04),
                            0.45 + self.uniform(-0.03, 0.03)])
         sweep = target - (self.guard[hand] + np.array([side * 0.10, 0.0, 0.06]))
-        out = duration_for_peak_speed(float(np.linalg.norm(sweep)) + 0.12, self.speed(7.6))
+        out = duration_for_peak_speed(float(np.linalg.norm(sweep)) + 0.12, self.speed(10.0))
         act.moves.append((HAND[hand], sweep, wind * 0.5, out))
         hit = wind * 0.5 + 0.85 * out
         hold = self.uniform(0.02, 0.05)
@@ -248,7 +248,7 @@ class _Author:
         target = np.array([-side * 0.03, (0.42 if high else 0.24) + self.uniform(-0.03, 0.03),
                            0.40 + self.uniform(-0.03, 0.03)])
         drive = target - (self.guard[hand] + dip_delta)
-        out = duration_for_peak_speed(float(np.linalg.norm(drive)), self.speed(6.2))
+        out = duration_for_peak_speed(float(np.linalg.norm(drive)), self.speed(7.6))
         start = dip * 0.7
         act.moves.append((HAND[hand], drive, start, out))
         hold = self.uniform(0.02, 0.05)
@@ -273,7 +273,7 @@ class _Author:
         extend = np.array([-base[0] + side * 0.06 - chamber[0],
                            height_m - TOE_HEIGHT - chamber[1],
                            0.62 - base[1] - chamber[2]])
-        out = duration_for_peak_speed(float(np.linalg.norm(extend)), self.speed(11.0))
+        out = duration_for_peak_speed(float(np.linalg.norm(extend)), self.speed(12.0))
         hold = self.uniform(0.03, 0.06)
         retract = out * self.vary(1.8, 0.1)
         lower = self.slow(0.22)
@@ -309,7 +309,7 @@ class _Author:
         chamber = np.array([side * 0.28, 0.40, 0.22 - base[1] * 0.3])
         arrive = np.array([-side * 0.05 - base[0] - chamber[0], height_m - TOE_HEIGHT - chamber[1],
                            0.55 - base[1] - chamber[2]])
-        out = duration_for_peak_speed(float(np.linalg.norm(arrive)) * 1.15, self.speed(12.5))
+        out = duration_for_peak_speed(float(np.linalg.norm(arrive)) * 1.15, self.speed(15.0))
         hold = self.uniform(0.02, 0.05)
         retract = out * self.vary(2.0, 0.1)
         lower = self.slow(0.24)
@@ -549,7 +549,7 @@ class _Author:
         period = self.style.footwork
         if period <= 0 or act.feet or act.kick_foot >= 0:
             return
-        hops = max(1, int(round(act.duration / period)))
+        hops = max(1, round(act.duration / period))
         pace = act.duration / hops
         foot = int(self.rng.integers(0, 2))
         for k in range(hops):

@@ -28,7 +28,7 @@ from usdfight.synth.body import (
 log = logging.getLogger(__name__)
 
 PERFORMERS = ("energetic", "tired", "runner")
-_LEG_COMFORT = 0.90 * sum(LEG_LENGTHS)
+_LEG_COMFORT = 0.95 * sum(LEG_LENGTHS)
 """Hip-to-ankle distance the hips are lowered to keep, metres (legs never lock straight)."""
 
 
@@ -45,7 +45,11 @@ def _keep_legs_bent(performance: Performance, fps: float) -> None:
         flat = np.hypot(hip_x - ankle[:, 0], hip_z - ankle[:, 2])
         vertical_room = np.sqrt(np.maximum(_LEG_COMFORT ** 2 - flat ** 2, 0.01))
         hip_joint_y = hips[:, 1] - 0.06
-        needed = np.maximum(needed, hip_joint_y - ankle[:, 1] - vertical_room)
+        # Only planted feet hold the hips down; a swinging foot that cannot be reached is
+        # approached as far as the leg goes.
+        planted = performance.contacts[:, k]
+        needed = np.maximum(needed, np.where(planted, hip_joint_y - ankle[:, 1] - vertical_room,
+                                             0.0))
     window = max(3, int(0.3 * fps) | 1)
     drop = maximum_filter1d(np.maximum(needed, 0.0), size=window)
     drop = gaussian_filter1d(drop, sigma=0.08 * fps, mode="nearest")
