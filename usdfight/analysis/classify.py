@@ -38,6 +38,8 @@ STRIKE_SPEED_PER_ARM = 3.0 / 0.6
 """Smallest peak hand speed relative to the hips for a punch, arm lengths per second."""
 STRIKE_EXTENSION = 0.72
 """Smallest shoulder-to-hand distance at impact for a straight punch, in arm lengths."""
+UPPERCUT_DIP = 0.04
+"""Hand dip before rising into the target that marks an uppercut, in standing heights."""
 BENT_STRIKE_EXTENSION = 0.45
 """Smallest shoulder-to-hand distance at impact for a hook or uppercut, in arm lengths."""
 KICK_SPEED_PER_LEG = 3.5 / 0.9
@@ -52,7 +54,7 @@ DUCK_DROP = 0.11
 """Head drop for a duck, in standing heights."""
 HEAD_SHIFT = 0.045
 """Head shift on the hips, back or sideways, for a sway or slip, in standing heights."""
-HEAD_SNAP_TILT = np.radians(18.0)
+HEAD_SNAP_TILT = np.radians(24.0)
 """Backward tilt of the head (its own up axis) for a head snap, radians."""
 STAGGER_BACK = 0.11
 """Hips pushed back, with the head thrown back, for a stagger, in standing heights."""
@@ -175,15 +177,16 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     common = dict(root_delta=root_delta, turn=turn)
     stand, arm, leg = features.stand_height, features.arm_m, features.leg_m
 
-    attack = _best_attack(features, skeleton, joints, body, fps, start)
+    hips_travel = float(np.hypot(*root_delta[::2]))
+    mean_hips_speed = float(np.mean(_speed(hips * np.array([1.0, 0.0, 1.0]), fps)))
+    running = mean_hips_speed > RUN_SPEED_PER_LEG * leg
+    # A running arm swing is fast but is no punch.
+    attack = None if running else _best_attack(features, skeleton, joints, body, fps, start)
     if attack is not None:
         return Classification(**attack, **common)
 
     head = body[:, joints.head] - body[0, joints.head]
     hips_y = body[:, joints.hips, 1]
-    hips_travel = float(np.hypot(*root_delta[::2]))
-    mean_hips_speed = float(np.mean(_speed(hips * np.array([1.0, 0.0, 1.0]), fps)))
-    duration = (end - start) / fps
 
     # Falls and rises first: nothing else moves the hips that far vertically.
     drop = float(hips_y[0] - hips_y.min())
@@ -193,11 +196,8 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     if hips_y[0] < hips_y.max() - 0.35 * leg and hips_y[0] < 0.6 * leg:
         return Classification("reaction", "getUp", confidence=0.8, **common)
 
-    evasion = _head_or_hands(features, joints, body, start, end, heading0)
-    if evasion is not None:
-        return Classification(**evasion, **common)
-
-    if mean_hips_speed > RUN_SPEED_PER_LEG * leg:
+    # Running and stopping move the head about the hips too: they come before evasions.
+    if running:
         return Classification("transition", "run",
                               confidence=_margin(mean_hips_speed, RUN_SPEED_PER_LEG * leg),
                               **common)
@@ -205,6 +205,10 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     end_speed = float(np.mean(_speed(hips[-max(3, len(hips) // 4):], fps)))
     if start_speed > RUN_SPEED_PER_LEG * leg and end_speed < 0.5 * start_speed:
         return Classification("transition", "stop", confidence=0.7, **common)
+    evasion = _head_or_hands(features, joints, body, start, end, heading0)
+    if evasion is not None:
+        return Classification(**evasion, **common)
+
     if abs(turn) >= TURN_ANGLE and abs(turn) * leg > hips_travel:
         return Classification("transition", "turnLeft" if turn > 0 else "turnRight",
                               confidence=_margin(abs(turn), TURN_ANGLE), **common)
@@ -221,7 +225,6 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     if calm and hands_up < 0.65:
         return Classification("idle", "idle", confidence=0.8, **common)
     confidence = 0.7 if hands_up >= 0.7 else 0.5
-    del duration
     return Classification("transition", "guard", confidence=confidence, **common)
 
 
@@ -280,19 +283,28 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
             continue
         lateral, up, forward = abs(direction[0]), direction[1], direction[2]
         if limb == "hand":
-            if up > 0.6 and up > forward:
+            bent = reach_ext < STRIKE_EXTENSION
+            # An uppercut dips first and rises into the target.
+            rel_y = rel[: hit + 1, 1]
+            lowest = int(np.argmin(rel_y))
+            dip = float(rel_y[0] - rel_y[lowest]) / stand
+            rise = float(rel_y[-1] - rel_y[lowest]) / stand
+            scoops = dip > UPPERCUT_DIP and rise > 0.5 * UPPERCUT_DIP and hit - lowest >= 2
+            if scoops or (up > 0.4 and up >= lateral):
                 label, arrive = "uppercut", "upwards"
-                margin = up - max(forward, lateral)
-            elif lateral > forward and lateral > 0.35:
-                label = "hook"
-                margin = lateral - forward
+                margin = max(rise / UPPERCUT_DIP - 0.5, up - 0.4)
+            elif lateral > 0.55 or (bent and lateral >= 0.3):
+                label, margin = "hook", lateral - 0.3
                 arrive = "right" if direction[0] < 0 else "left"
-            else:
-                if reach_ext < STRIKE_EXTENSION:
-                    continue
+            elif not bent:
                 label = "jab" if side == features.lead_side else "straight"
                 margin = forward - max(lateral, up)
                 arrive = "middle"
+            else:  # a bent arm driving forward: a short punch, hook or uppercut by its lean
+                label = "uppercut" if up > lateral else "hook"
+                arrive = "upwards" if label == "uppercut" else (
+                    "right" if direction[0] < 0 else "left")
+                margin = 0.0
             rng = "short" if label in ("hook", "uppercut") else "long"
         else:
             if lateral > forward:

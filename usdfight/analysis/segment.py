@@ -122,7 +122,9 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
     frame_count = gpos.shape[0]
     energy = motion_energy(gpos, fps)
     median = float(np.median(energy)) if frame_count else 0.0
-    calm = energy / max(median, 1e-9)
+    # A take that is still most of the time has a zero median: fall back to a share of the mean.
+    scale = max(median, 1e-3 * float(np.mean(energy)) if frame_count else 0.0, 1e-12)
+    calm = energy / scale
     double = np.all(contacts, axis=1)
     single = np.any(contacts, axis=1) & ~double
 
