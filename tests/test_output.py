@@ -190,3 +190,45 @@ def test_provenance_drops_the_output_and_execution_only_flags():
     argv = ["solve", "shot.usda", "-o", "out/x.usda", "--workers", "4", "--quiet",
             "--scheduler=tcp://h:1", "--seed", "3", "--json"]
     assert provenance_command(argv) == ["solve", "shot.usda", "--seed", "3", "--json"]
+
+
+@pytest.mark.parametrize("joints_match", [True, False])
+def test_a_fighter_with_its_own_skeleton_is_animated_in_place_or_beside_it(tmp_path, joints_match):
+    from usdfight.usd.output import fighter_layer
+    from usdfight.usd.skel import author_skeleton, joint_tokens
+
+    motion = swinging_motion("/Shot/Red", 12, 30.0)
+    shot_path = tmp_path / "shot.usda"
+    stage = Usd.Stage.CreateNew(str(shot_path))
+    UsdGeom.SetStageUpAxis(stage, "Y")
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(30.0)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/Shot").GetPrim())
+    root = UsdSkel.Root.Define(stage, "/Shot/Red")
+    UsdGeom.Xformable(root).AddTranslateOp().Set(Gf.Vec3d(-0.6, 0.0, 0.0))
+    skeleton = motion.skeleton
+    if not joints_match:
+        from usdfight.motion.skeleton import Skeleton
+        skeleton = Skeleton(skeleton.names[:3], skeleton.parents[:3], skeleton.offsets[:3])
+    author_skeleton(stage, "/Shot/Red/Skeleton", skeleton)
+    stage.GetRootLayer().Save()
+    matrix = np.array(UsdGeom.Xformable(root).ComputeLocalToWorldTransform(1.0))
+    rig = FighterRig("/Shot/Red", "/Shot/Red/Skeleton", tuple(joint_tokens(skeleton)), matrix,
+                     matrix.copy())
+    setup = ShotSetup(path=str(shot_path), fighters=[], libraries={}, styles={}, start=1.0,
+                      end=12.0, time_codes_per_second=30.0, frames_per_second=30.0,
+                      up_axis="Y", metres_per_unit=1.0, seed=0, default_prim="Shot",
+                      rigs={"/Shot/Red": rig})
+    layer = fighter_layer(setup, motion)
+    expected_path = "/Shot/Red/Skeleton" if joints_match else "/Shot/Red/FightSkeleton"
+    spec = layer.GetPrimAtPath(expected_path)
+    assert spec.specifier == (Sdf.SpecifierOver if joints_match else Sdf.SpecifierDef)
+    layer.Export(str(tmp_path / "red.usda"))
+    top = Sdf.Layer.CreateNew(str(tmp_path / "top.usda"))
+    top.subLayerPaths = ["./red.usda", "./shot.usda"]
+    top.timeCodesPerSecond = 30.0
+    top.Save()
+    composed = Usd.Stage.Open(str(tmp_path / "top.usda"))
+    got, _, _ = usdskel_joint_world_m(composed, expected_path, 5.0, "Y", 1.0)
+    expected = fk(motion.lrot, motion.lpos, motion.skeleton.parents)[1][4]
+    np.testing.assert_allclose(got, expected, atol=TOLERANCE_M)

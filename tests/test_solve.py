@@ -212,3 +212,18 @@ def test_committed_shots_read_with_their_units_and_validate(shot):
             "Z", 0.01, 24.0, 1001.0)
     if "path" in shot:
         assert all(f.path_points is not None and len(f.path_points) == 5 for f in setup.fighters)
+
+
+def test_solve_as_a_subprocess_reports_bad_input_in_one_line(tmp_path, libraries):
+    import subprocess
+    import sys
+
+    shot = author_shot(tmp_path / "shot.usda", libraries, start=50.0, end=10.0)
+    out = tmp_path / "out" / "shot_solved.usda"
+    done = subprocess.run([sys.executable, "-m", "usdfight.cli", "solve", str(shot), "-o",
+                           str(out), "--quiet"], check=False, capture_output=True, text=True,
+                          cwd=REPO)
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0
+    assert "/Shot/Settings: fight:startFrame/fight:endFrame 50:10" in done.stderr
+    assert not out.parent.exists()
