@@ -1,0 +1,115 @@
+"""Crowd shots end to end through the command line with the real planner: `usdfight solve`
+with one worker, two workers and a Dask cluster give the same bytes; a solve killed with
+SIGKILL resumes to the same bytes; farm tasks assemble to the same bytes; progress lines."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from conftest import REPO
+
+from usdfight import cli
+from usdfight.analysis.library import build_library
+from usdfight.synth import generate_take
+from usdfight.usd.library_io import write_library
+
+
+def _layouts():
+    spec = importlib.util.spec_from_file_location("make_layouts",
+                                                  REPO / "stages" / "crowd" / "make_layouts.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("make_layouts", module)  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def crowd_shot(tmp_path_factory):
+    """A 6-fighter brawl, 2 s at 24 fps, windows of 1 s, depth 1, on a sample library."""
+    folder = tmp_path_factory.mktemp("crowd")
+    clip, _ = generate_take("energetic", 30.0, seed=4)
+    library, _ = build_library([clip], "energetic", "energetic")
+    write_library(folder / "energetic.usdc", library, source_files=[])
+    layouts = _layouts()
+    placements = layouts.brawl_layout(6, ["Energetic"], seed=3)
+    return layouts.author_crowd_shot(folder / "brawl.usda", placements,
+                                     {"Energetic": folder / "energetic.usdc"},
+                                     REPO / "stages" / "styles.usda", seconds=2.0, fps=24.0,
+                                     regroup_interval=1.0, depth=1, seed=9)
+
+
+def _solve(shot, out, *extra) -> dict[str, bytes]:
+    code = cli.main(["solve", str(shot), "-o", str(out), "--quiet", "--no-physics", *extra])
+    assert code == 0
+    return {p.name: p.read_bytes() for p in sorted(out.parent.iterdir()) if p.is_file()}
+
+
+def test_one_worker_two_workers_and_dask_write_the_same_bytes(crowd_shot, tmp_path):
+    one = _solve(crowd_shot, tmp_path / "one" / "brawl_solved.usda", "--workers", "1")
+    two = _solve(crowd_shot, tmp_path / "two" / "brawl_solved.usda", "--workers", "2")
+    assert len([name for name in one if name.startswith("fighter_")]) == 6
+    assert one == two
+    assert not (tmp_path / "one" / "brawl_solved.work").exists()
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        on_dask = _solve(crowd_shot, tmp_path / "dask" / "brawl_solved.usda",
+                         "--scheduler", cluster.scheduler_address)
+    assert on_dask == one
+
+
+def test_json_progress_prints_one_line_per_window(crowd_shot, tmp_path, capsys):
+    out = tmp_path / "out" / "brawl_solved.usda"
+    assert cli.main(["solve", str(crowd_shot), "-o", str(out), "--quiet", "--no-physics",
+                     "--workers", "1", "--json-progress"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["window"] for line in lines] == [0, 1]
+    assert lines[-1]["frames_done"] == lines[-1]["frames_total"] == 49
+    assert all({"groups", "elapsed_s", "remaining_s"} <= set(line) for line in lines)
+
+
+_SCRIPT = "import sys; from usdfight.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def test_a_solve_killed_with_sigkill_resumes_to_the_same_bytes(crowd_shot, tmp_path):
+    reference = _solve(crowd_shot, tmp_path / "ref" / "brawl_solved.usda", "--workers", "1")
+    out = tmp_path / "killed" / "brawl_solved.usda"
+    argv = [sys.executable, "-c", _SCRIPT, "solve", str(crowd_shot), "-o", str(out),
+            "--quiet", "--no-physics", "--workers", "1", "--json-progress"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True, env=env)
+    first = json.loads(process.stdout.readline())
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=60)
+    assert first["window"] == 0
+    assert not out.exists()  # no partial result
+    assert (out.parent / "brawl_solved.work" / "w0000.npz").exists()
+    resumed = _solve(crowd_shot, out, "--workers", "1", "--resume")
+    assert resumed == reference
+
+
+def test_farm_tasks_assemble_to_the_same_bytes_as_a_local_solve(crowd_shot, tmp_path):
+    local = _solve(crowd_shot, tmp_path / "local" / "brawl_solved.usda", "--workers", "1")
+    tasks_json = tmp_path / "plans" / "tasks.json"
+    result = tmp_path / "farm" / "brawl_solved.usda"  # as deep as the local one
+    assert cli.main(["plan-tasks", str(crowd_shot), "-o", str(tasks_json), "--result",
+                     str(result), "--shards", "2", "--no-physics", "--quiet"]) == 0
+    document = json.loads(tasks_json.read_text())
+    for task in document["tasks"]:
+        assert task["command"][0] == "usdfight"
+        assert cli.main([*task["command"][1:], "--quiet"]) == 0
+    farm = {p.name: p.read_bytes() for p in sorted(result.parent.iterdir()) if p.is_file()}
+    assert farm == local
+    assert (result.parent / "brawl_solved.work" / "w0001.s01.npz").exists()
+
+
+def test_a_task_of_a_missing_plan_is_a_clear_error(crowd_shot, tmp_path, capsys):
+    out = tmp_path / "none" / "brawl_solved.usda"
+    assert cli.main(["solve", str(crowd_shot), "-o", str(out), "--task", "w0000s00"]) == 2
+    assert "run usdfight plan-tasks first" in capsys.readouterr().err
