@@ -43,7 +43,7 @@ def score(library, segments: list[dict], fps: float, frame_count: int) -> dict[s
     cuts = sorted({a.start for a in library.actions} | {a.end for a in library.actions}
                   - {0, frame_count - 1})
     runs = [(s["start"], s["end"]) for s in segments if s["label"] == "run"]
-    tolerance = int(round(0.1 * fps))
+    tolerance = round(0.1 * fps)
     cuts = [c for c in cuts if not any(a + tolerance < c < b - tolerance for a, b in runs)]
     kind = label = placed = placed_total = 0
     for action in library.actions:

@@ -8,10 +8,10 @@ from collections import Counter
 
 import numpy as np
 import pytest
-
 import reference_metrics
 from analysis_eval import score
 from conftest import mocap_take
+
 from usdfight.analysis.library import build_library
 from usdfight.motion.bvh import read_bvh
 
@@ -66,7 +66,7 @@ def cmu_libraries():
 @pytest.mark.parametrize("key", ["14_01", "14_02", "13_17"])
 def test_cmu_boxing_gives_thirty_to_sixty_actions_a_minute_cut_in_double_support(cmu_libraries,
                                                                                   key):
-    path, clip, library, report = cmu_libraries[key]
+    path, clip, library, _report = cmu_libraries[key]
     per_minute = len(library.actions) / (clip.duration / 60.0)
     assert 30.0 <= per_minute <= 60.0
     double = reference_metrics.double_support_mask(reference_metrics.load_bvh(path))

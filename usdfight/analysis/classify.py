@@ -174,8 +174,8 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     hips = body[:, joints.hips]
     root_delta = (float(hips[-1, 0]), 0.0, float(hips[-1, 2]))
     turn = turn_between(heading0, float(features.heading[end]))
-    common = dict(root_delta=root_delta, turn=turn)
-    stand, arm, leg = features.stand_height, features.arm_m, features.leg_m
+    common = {"root_delta": root_delta, "turn": turn}
+    stand, leg = features.stand_height, features.leg_m
 
     hips_travel = float(np.hypot(*root_delta[::2]))
     mean_hips_speed = float(np.mean(_speed(hips * np.array([1.0, 0.0, 1.0]), fps)))
@@ -185,7 +185,6 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
     if attack is not None:
         return Classification(**attack, **common)
 
-    head = body[:, joints.head] - body[0, joints.head]
     hips_y = body[:, joints.hips, 1]
 
     # Falls and rises first: nothing else moves the hips that far vertically.
@@ -252,8 +251,8 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         extension = np.linalg.norm(body[:, effector] - body[:, base], axis=-1) / limb_len
         # Impact: the first frame after the speed peak where the limb reaches 95% of its
         # largest extension within 0.25 s, or the extension maximum itself.
-        window_end = min(len(extension), peak + int(round(0.25 * fps)) + 1)
-        window_start = max(0, peak - int(round(0.1 * fps)))
+        window_end = min(len(extension), peak + round(0.25 * fps) + 1)
+        window_start = max(0, peak - round(0.1 * fps))
         window = extension[window_start:window_end]
         top = window_start + int(np.argmax(window))
         reach_ext = float(extension[top])
@@ -264,7 +263,7 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         if limb == "foot" and point[1] < KICK_HEIGHT * stand:
             continue
         # Velocity direction over the last 0.1 s before impact, body frame.
-        before = max(0, hit - int(round(0.1 * fps)))
+        before = max(0, hit - round(0.1 * fps))
         travel = body[hit, effector] - body[before, effector]
         if np.linalg.norm(travel) < 1e-6:
             continue
@@ -316,10 +315,10 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         world_speed = _speed(features.gpos[:, effector][start:start + len(body)], fps)
         confidence = float(np.clip(min(_margin(score, 1.0) + 0.25, 0.5 + margin), 0.0, 1.0))
         best_score = score
-        best = dict(kind="attack", label=label, height=_height_class(float(point[1]), stand),
-                    direction=arrive, range=rng, effector=skeleton.names[effector],
-                    hit_frame=int(hit), reach_m=float(np.hypot(point[0], point[2])),
-                    impact_speed=float(world_speed[hit]), confidence=confidence)
+        best = {"kind": "attack", "label": label, "height": _height_class(float(point[1]), stand),
+                    "direction": arrive, "range": rng, "effector": skeleton.names[effector],
+                    "hit_frame": int(hit), "reach_m": float(np.hypot(point[0], point[2])),
+                    "impact_speed": float(world_speed[hit]), "confidence": confidence}
     return best
 
 
@@ -348,30 +347,30 @@ def _head_or_hands(features: TakeFeatures, joints: JointMap, body: np.ndarray, s
     back = -float(head_on_hips[:, 2].min())
     lateral = float(head_on_hips[np.argmax(np.abs(head_on_hips[:, 0])), 0])
     if tilt_back > HEAD_SNAP_TILT:
-        return dict(kind="reaction", label="headSnap", height="high", direction="middle",
-                    effector=_name(features, joints.head), confidence=_margin(tilt_back, HEAD_SNAP_TILT))
+        return {"kind": "reaction", "label": "headSnap", "height": "high", "direction": "middle",
+                    "effector": _name(features, joints.head), "confidence": _margin(tilt_back, HEAD_SNAP_TILT)}
     if hips_back > STAGGER_BACK and float(head_on_hips[:, 2].min()) < -0.03:
-        return dict(kind="reaction", label="stagger", height="high", direction="middle",
-                    confidence=_margin(hips_back, STAGGER_BACK))
+        return {"kind": "reaction", "label": "stagger", "height": "high", "direction": "middle",
+                    "confidence": _margin(hips_back, STAGGER_BACK)}
     if drop > DUCK_DROP:
         lowest = int(np.argmin(head[:, 1]))
-        return dict(kind="defense", label="duck", height="high",
-                    direction="right" if head[lowest, 0] > 0 else "left",
-                    effector=_name(features, joints.head), confidence=_margin(drop, DUCK_DROP),
-                    protect=_interval_above(-head[:, 1], 0.5 * drop, fps))
+        return {"kind": "defense", "label": "duck", "height": "high",
+                    "direction": "right" if head[lowest, 0] > 0 else "left",
+                    "effector": _name(features, joints.head), "confidence": _margin(drop, DUCK_DROP),
+                    "protect": _interval_above(-head[:, 1], 0.5 * drop, fps)}
     if hands_drop > BODY_HIT_HANDS_DROP and drop > 0.5 * BODY_HIT_HANDS_DROP * 0.5:
-        return dict(kind="reaction", label="bodyHit", height="middle", direction="middle",
-                    confidence=_margin(hands_drop, BODY_HIT_HANDS_DROP))
+        return {"kind": "reaction", "label": "bodyHit", "height": "middle", "direction": "middle",
+                    "confidence": _margin(hands_drop, BODY_HIT_HANDS_DROP)}
     if back > HEAD_SHIFT and back > abs(lateral):
-        return dict(kind="defense", label="swayBack", height="high", direction="middle",
-                    effector=_name(features, joints.head), confidence=_margin(back, HEAD_SHIFT),
-                    protect=_interval_above(-head_on_hips[:, 2], 0.5 * back, fps))
+        return {"kind": "defense", "label": "swayBack", "height": "high", "direction": "middle",
+                    "effector": _name(features, joints.head), "confidence": _margin(back, HEAD_SHIFT),
+                    "protect": _interval_above(-head_on_hips[:, 2], 0.5 * back, fps)}
     if abs(lateral) > HEAD_SHIFT:
         amount = head_on_hips[:, 0] * np.sign(lateral)
-        return dict(kind="defense", label="slipLeft" if lateral > 0 else "slipRight",
-                    height="high", direction="middle", effector=_name(features, joints.head),
-                    confidence=_margin(abs(lateral), HEAD_SHIFT),
-                    protect=_interval_above(amount, 0.5 * abs(lateral), fps))
+        return {"kind": "defense", "label": "slipLeft" if lateral > 0 else "slipRight",
+                    "height": "high", "direction": "middle", "effector": _name(features, joints.head),
+                    "confidence": _margin(abs(lateral), HEAD_SHIFT),
+                    "protect": _interval_above(amount, 0.5 * abs(lateral), fps)}
     # Hands: how far each moved from its start, and for how long it stayed out.
     reach = {side: np.linalg.norm(h, axis=-1) for side, h in hands.items()}
     moved = {side: float(r.max()) for side, r in reach.items()}
@@ -386,19 +385,19 @@ def _head_or_hands(features: TakeFeatures, joints: JointMap, body: np.ndarray, s
     protect = _interval_mask(out_frames, fps)
     if moved[other] >= HAND_MOVE and float(min(hands["left"][:, 1].max(),
                                                  hands["right"][:, 1].max())) > 0.5 * HAND_MOVE:
-        return dict(kind="defense", label="block", height="high", direction="middle",
-                    effector=_name(features, hand_joint), confidence=_margin(held, BLOCK_HOLD),
-                    protect=protect)
+        return {"kind": "defense", "label": "block", "height": "high", "direction": "middle",
+                    "effector": _name(features, hand_joint), "confidence": _margin(held, BLOCK_HOLD),
+                    "protect": protect}
     toward_midline = (peak[0] < 0) if main == "left" else (peak[0] > 0)
     if held < BLOCK_HOLD and toward_midline and abs(peak[0]) > 0.6 * moved[main]:
-        return dict(kind="defense", label="parry", height="high", direction="middle",
-                    effector=_name(features, hand_joint),
-                    confidence=_margin(abs(peak[0]), HAND_MOVE), protect=protect)
+        return {"kind": "defense", "label": "parry", "height": "high", "direction": "middle",
+                    "effector": _name(features, hand_joint),
+                    "confidence": _margin(abs(peak[0]), HAND_MOVE), "protect": protect}
     if held >= BLOCK_HOLD and moved[other] < 0.5 * HAND_MOVE:
-        return dict(kind="defense", label="block",
-                    height="middle" if peak[1] < -0.5 * HAND_MOVE else "high", direction=main,
-                    effector=_name(features, hand_joint), confidence=_margin(held, BLOCK_HOLD),
-                    protect=protect)
+        return {"kind": "defense", "label": "block",
+                    "height": "middle" if peak[1] < -0.5 * HAND_MOVE else "high", "direction": main,
+                    "effector": _name(features, hand_joint), "confidence": _margin(held, BLOCK_HOLD),
+                    "protect": protect}
     return None
 
 

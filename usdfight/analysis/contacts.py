@@ -55,7 +55,7 @@ def foot_contacts(gpos: np.ndarray, fps: float, joints: JointMap) -> np.ndarray:
     leg = max(leg_length(gpos, joints), 1e-3)
     height_limit = CONTACT_HEIGHT_PER_LEG * leg
     speed_limit = CONTACT_SPEED_PER_LEG * leg
-    flicker = max(1, int(round(FLICKER_SECONDS * fps)))
+    flicker = max(1, round(FLICKER_SECONDS * fps))
     contacts = np.zeros((frame_count, 2), dtype=bool)
     for side, (foot, toe) in enumerate(((joints.left_foot, joints.left_toe),
                                         (joints.right_foot, joints.right_toe))):

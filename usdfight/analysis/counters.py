@@ -90,7 +90,7 @@ def replay_pair(attack: Action, defense: Action, trajectories: Trajectories, fps
     targets = trajectories.targets[defense.name]
     height = attack.height if attack.height in ("high", "middle", "low") else "high"
     target_path = targets[height]
-    frame = int(round((attack.hit_frame / fps - offset_s) * fps))
+    frame = round((attack.hit_frame / fps - offset_s) * fps)
     if frame < 0 or frame >= len(target_path):
         return 0.0
     # The defender faces the attacker: its body frame is the attacker's turned by 180 degrees

@@ -149,7 +149,8 @@ def read_joint_map(path: str) -> dict[str, str]:
     from usdfight.errors import UnreadableFile
 
     try:
-        text = open(path, encoding="utf-8").read()
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read()
     except OSError as exc:
         raise UnreadableFile(f"{path}: cannot read the joint map ({exc.strerror}); "
                              "give a text file of 'role = JointName' lines") from None

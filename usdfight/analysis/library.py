@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 from collections import Counter as Tally
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -75,7 +75,6 @@ def build_library(clips: list[Clip], name: str, performer: str,
     raw: list[tuple[int, int, int, classify.Classification]] = []
     take_reports = []
     feature_sets = []
-    boundary_poses: list[np.ndarray] = []
     for take_index, clip in enumerate(clips):
         say(f"take {take_index + 1}/{len(clips)}: forward kinematics", take_index / len(clips))
         grot, gpos = clip.global_transforms()

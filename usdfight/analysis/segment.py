@@ -31,6 +31,7 @@ the start pose of the next), which is what the action-level motion graph needs.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,7 +137,7 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
         cuttable &= near_guard(poses, cuttable, stand_height)
     for first, last in runs(cuttable):
         candidates[(first + last) // 2] = "doubleSupport"
-    run_gap = int(round(RUN_GAP_SECONDS * fps))
+    run_gap = round(RUN_GAP_SECONDS * fps)
     hips_speed = np.zeros(frame_count)
     if frame_count > 1:
         hips_speed = np.linalg.norm(np.gradient(gpos[:, hips, [0, 2]], axis=0), axis=-1) * fps
@@ -170,14 +171,14 @@ def _split_long(cuts: dict[int, str], calm: np.ndarray, double: np.ndarray,
                 fps: float) -> dict[int, str]:
     """Add ``maxLength`` cuts until no segment is longer than :data:`MAX_ACTION_SECONDS`."""
     max_len = MAX_ACTION_SECONDS * fps
-    min_len = int(round(MIN_ACTION_SECONDS * fps))
+    min_len = round(MIN_ACTION_SECONDS * fps)
     # Frames outside double support cost more than any calm double-support frame.
     cost = calm + np.where(double, 0.0, 1.0 + float(np.max(calm, initial=0.0)))
     pending = sorted(cuts)
     out = dict(cuts)
     while True:
         frames = sorted(out)
-        long_pairs = [(a, b) for a, b in zip(frames[:-1], frames[1:]) if b - a > max_len]
+        long_pairs = [(a, b) for a, b in itertools.pairwise(frames) if b - a > max_len]
         if not long_pairs:
             return out
         for a, b in long_pairs:

@@ -30,8 +30,7 @@ from usdfight.analysis.joints import ROLES, detect_joints, role_names
 from usdfight.errors import BadInput, MalformedStage
 from usdfight.motion.rotations import quat_normalize
 from usdfight.motion.skeleton import Clip
-from usdfight.records import (ALL_LABELS, Action, Counter, LABELS_BY_KIND, MotionLibrary,
-                              PoseNode)
+from usdfight.records import ALL_LABELS, LABELS_BY_KIND, Action, Counter, MotionLibrary, PoseNode
 from usdfight.usd import skel
 from usdfight.usd.schemas import ensure_registered
 from usdfight.usd.stage import attribute_value, relationship_targets
