@@ -283,3 +283,17 @@ def test_reference_metrics_imports_nothing_from_usdfight(repo):
             assert not (node.module or "").startswith("usdfight")
         elif isinstance(node, ast.Import):
             assert not any(a.name.startswith("usdfight") for a in node.names)
+
+
+def test_cli_writes_a_usd_take_that_reads_back_to_the_same_pose(tmp_path):
+    pytest.importorskip("pxr")
+    from usdfight.usd.skel import read_animation
+
+    path = tmp_path / "take.usda"
+    assert main(["synth", "--performer", "runner", "--seconds", "3", "--seed", "4", "-o",
+                 str(path), "--quiet"]) == 0
+    assert (tmp_path / "take.labels.json").is_file()
+    clip, _ = generate_take("runner", 3, 4)
+    back = read_animation(path)
+    assert back.skeleton.names == clip.skeleton.names and back.frame_count == clip.frame_count
+    assert np.max(np.abs(back.global_transforms()[1] - clip.global_transforms()[1])) < 1e-5

@@ -17,9 +17,12 @@ Sports Biomech. 10(1); Kimm and Thiel 2015, Procedia Eng. 112); kick foot speeds
 10-16 m/s, roundhouse faster than front kick (Pieter and Pieter 1995, Biol. Sport 12(4);
 Sorensen et al. 1996, J. Sports Sci. 14(6)). Shadow boxing is sub-maximal: CMU subject 14
 (14_01) has a median strike peak of about 5.2 m/s by ``tests/reference_metrics.py`` (the hand
-joint is the wrist). The energetic performer's authored peaks sit at the low end of the
-published ranges (jab 6.3, cross 7.0, hook 7.6, uppercut 6.2, front kick 11, roundhouse
-12.5 m/s before per-instance variation of about 8%); the tired performer's are 25% lower.
+joint is the wrist). The energetic performer's authored submovement peaks are jab 6.3,
+cross 7.0, hook 10 (its sweep partly cancels the wind-up), uppercut 7.6, front kick 12 and
+roundhouse 15 m/s, with about 8% per-instance variation; measured on a 90 s take (seed 3)
+the effector peaks have medians of jab 5.7, cross 6.4, hook 6.2, uppercut 6.4 m/s relative
+to the hips and front kick 10.6, roundhouse 11.6 m/s in the world: the low end of the
+published ranges, as shadow boxing is. The tired performer's speeds are scaled by 0.70.
 
 Labels (``usdfight.records`` vocabulary). Height and direction say where an attack arrives
 in the DEFENDER's frame, facing the performer: a lead (left) hook arrives at the defender's
