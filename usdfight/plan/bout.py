@@ -253,7 +253,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
             k = select(values, exp.candidates, style.temperature, rngs[c])
             choices[c] = int(exp.candidates[k])
             decisions += 1
-            for name in ("nodes", "leaves", "candidates", "pruned"):
+            for name in ("nodes", "leaves", "candidates", "pruned", "out_of_reach",
+                         "idle_defense", "penetrating"):
                 setattr(totals, name, getattr(totals, name) + getattr(searcher.stats, name))
         for c in choosers:
             exp = expand(ctx, state, c, root=c, candidates=np.array([choices[c]]), prune=False)
@@ -290,6 +291,10 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         "choices": totals.candidates,
         "pruned": totals.pruned,
         "share_pruned": totals.pruned / max(totals.candidates, 1),
+        "share_out_of_reach": totals.out_of_reach / max(totals.candidates, 1),
+        "share_idle_defense": totals.idle_defense / max(totals.candidates, 1),
+        "share_penetrating": totals.penetrating / max(totals.candidates, 1),
+        "beam": beam,
     }
     log.debug("bout solved: %s", stats)
     return BoutResult(motions=motions, events=events, fps=fps, stats=stats)

@@ -80,6 +80,9 @@ class ActionTable:
     """``(len(reactions),)`` 0 head, 1 body: where each reaction is hit."""
     reaction_strength: np.ndarray
     """``(len(reactions),)`` 0 light (snap, body hit), 1 heavy (stagger), 2 knockdown."""
+    recoveries: np.ndarray
+    """Own ``stepBack`` transitions: a light or heavy hit with no reaction of its strength
+    makes the avatar step back to recover its balance (paper section 5.1)."""
     get_up: int
     """Index of a ``getUp`` action forced after a knockdown, ``-1`` when none."""
     has_attacks: bool
@@ -228,6 +231,8 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary]) ->
         successors=_graph_successors(actions, own_count),
         reactions=reactions, reaction_height=reaction_height,
         reaction_strength=reaction_strength, get_up=get_up,
+        recoveries=np.array([i for i in range(own_count) if actions[i].label == "stepBack"],
+                            dtype=int),
         has_attacks=bool(any(a.kind == "attack" for a in actions)))
 
 

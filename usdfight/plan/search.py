@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdfight.motion.rotations import wrap_angle
 from usdfight.plan.features import DODGE_LABELS, KIND_CODES, ActionTable, CounterMatrix
 from usdfight.plan.objective import damage_weights, location_cost
 from usdfight.records import Style
@@ -42,11 +43,13 @@ CATCH_DISTANCE = 0.15
 """A chaser's hand within this distance of the runaway's torso axis catches it, metres."""
 CATCH_DAMAGE = 10.0
 """Damage-equivalent of a catch (like a strong strike at 10 m/s)."""
-REACH_SLACK = 0.3
+REACH_SLACK = 0.0
 """An attack is out of reach when, at its hit time, its effector would miss the opponent's
-body by more than this (the opponent may still step in), metres."""
+body by more than this: zero is the paper's rule (opponent beyond the reaching distance), metres."""
 PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
+AIM_MAX = 0.3
+"""Largest turn about the launch point that aims an attack at the opponent, radians (17 deg)."""
 CHECKPOINT_RADIUS = 0.5
 """A path checkpoint is passed when the hips end an action within this distance, metres."""
 HEAVY_HIT = 6.0
@@ -128,6 +131,10 @@ class Stats:
     leaves: int = 0
     candidates: int = 0
     pruned: int = 0
+    out_of_reach: int = 0
+    idle_defense: int = 0
+    penetrating: int = 0
+    """Choices flagged by each pruning rule (a choice may be flagged by several)."""
 
 
 def _yaw_apply(heading, bx, bz):
@@ -206,6 +213,8 @@ class Expansion:
     caught: np.ndarray
     """``(m,)`` whether the chase ends on this edge."""
     catch_time: np.ndarray
+    aim: np.ndarray
+    """``(m,)`` aim turn of each candidate about the launch point, radians."""
 
 
 def expand(ctx: Context, state: State, chooser: int, root: int,
@@ -237,11 +246,24 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     opp = state.avatars[target]
     opp_table = ctx.tables[target]
     # Location at the action's end (costs), control.
-    dx, dz = _yaw_apply(h0, table.delta[cand, 0], table.delta[cand, 1])
+    kind = table.kind[cand]
+    # Aim: an attack is turned about the launch point (at most AIM_MAX) so that its effector's
+    # bearing points at the opponent where it will be at the hit time; synthesis plays it so.
+    aim = np.zeros(len(cand))
+    striking = (kind == ATTACK) & (not ctx.chase)
+    if striking.any():
+        idx = np.flatnonzero(striking)
+        hit_at = t + table.hit_time[cand[idx]]
+        px, pz, _ = position_at(opp_table, opp, hit_at)
+        eff = table.effector_at_hit[cand[idx]]
+        wanted = np.arctan2(px - x0, pz - z0) - (h0 + np.arctan2(eff[:, 0], eff[:, 2]))
+        aim[idx] = np.clip(wrap_angle(wanted), -AIM_MAX, AIM_MAX)
+    hc = h0 + aim
+    dx, dz = _yaw_apply(hc, table.delta[cand, 0], table.delta[cand, 1])
     ex, ez = x0 + dx, z0 + dz
     ox, oz, _ = position_at(opp_table, opp, t_end)
-    facing = h0 + table.head_end[cand]
-    heading_end = h0 + table.turn[cand]
+    facing = hc + table.head_end[cand]
+    heading_end = hc + table.turn[cand]
     checkpoint = None
     points = ctx.checkpoints[chooser]
     if points is not None and me.checkpoint < len(points):
@@ -257,8 +279,6 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     m = len(cand)
     end = t_end.copy()
     # (i) the chooser's attacks against the target's known action.
-    kind = table.kind[cand]
-    striking = (kind == ATTACK) & (not ctx.chase)
     own_hit = np.where(striking, t + table.hit_time[cand], math.inf)
     own_resolved = own_hit < opp.end - TIME_EPS
     own_lands = np.zeros(m, dtype=bool)
@@ -267,7 +287,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     counters = ctx.counters.get((chooser, target))
     if own_resolved.any() and not state.caught:
         idx = np.flatnonzero(own_resolved)
-        fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, h0)
+        fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, hc[idx])
         hips, head = torso_at(opp_table, opp, own_hit[idx])
         touches = segment_distance(fist, hips, head) <= BODY_RADIUS
         effect = np.zeros(len(idx))
@@ -299,8 +319,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             frac = np.clip((hit_t - t) / dur[idx], 0.0, 1.0)
             k = np.rint(frac * (K - 1)).astype(int)
             seg = table.torso[cand[idx], k]
-            hips = _world_from(seg[:, 0], x0, z0, h0)
-            head = _world_from(seg[:, 1], x0, z0, h0)
+            hips = _world_from(seg[:, 0], x0, z0, hc[idx])
+            head = _world_from(seg[:, 1], x0, z0, hc[idx])
             touches = segment_distance(fist[None, :], hips, head) <= BODY_RADIUS
             matrix = ctx.counters.get((e, chooser))
             eff = np.zeros(len(idx))
@@ -339,7 +359,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     catch_time = np.full(m, math.inf)
     if ctx.chase and not state.caught:
         caught, catch_time = _catches(ctx, state, chooser, target, cand,
-                                                            dur, x0, z0, h0)
+                                                            dur, x0, z0, hc)
         if caught.any():
             if ctx.chasers[chooser]:
                 gain = sign * ctx.styles[chooser].wd_plus_short - opp_sign * ctx.styles[target].wd_minus
@@ -354,21 +374,28 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             # the opponent's body (where its known motion, or its last pose, puts it).
             attacking = np.flatnonzero(kind == ATTACK)
             if len(attacking):
-                fist = _world_from(table.effector_at_hit[cand[attacking]], x0, z0, h0)
+                fist = _world_from(table.effector_at_hit[cand[attacking]], x0, z0, hc[attacking])
                 hips, head = torso_at(opp_table, opp, own_hit[attacking])
                 gap = segment_distance(fist, hips, head) - BODY_RADIUS
-                keep[attacking[gap > REACH_SLACK]] = False
+                far = attacking[gap > REACH_SLACK]
+                keep[far] = False
+                if stats is not None:
+                    stats.out_of_reach += len(far)
             threatened = any(
                 state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
                 and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
             if not threatened:
                 keep &= kind != DEFENSE
+                if stats is not None:
+                    stats.idle_defense += int(np.sum(kind == DEFENSE))
         mid = t + 0.5 * dur
         mx, mz, _ = position_at(opp_table, opp, mid)
-        bx, bz = _yaw_apply(h0, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
+        bx, bz = _yaw_apply(hc, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
         close = (np.hypot(x0 + bx - mx, z0 + bz - mz) < PENETRATION) | (
             np.hypot(ex - ox, ez - oz) < PENETRATION)
         keep &= ~close
+        if stats is not None:
+            stats.penetrating += int(close.sum())
         if stats is not None:
             stats.candidates += m
         if keep.any() and not keep.all():
@@ -378,7 +405,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             cand = cand[sel]
             value, end, own_hit, own_resolved = value[sel], end[sel], own_hit[sel], own_resolved[sel]
             own_lands, own_damage, own_effect = own_lands[sel], own_damage[sel], own_effect[sel]
-            caught, catch_time = caught[sel], catch_time[sel]
+            caught, catch_time, aim = caught[sel], catch_time[sel], aim[sel]
             for entry in incoming:
                 for i in (2, 3, 4, 5):
                     entry[i] = entry[i][sel]
@@ -386,7 +413,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                      launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, incoming=incoming, caught=caught,
-                     catch_time=catch_time)
+                     catch_time=catch_time, aim=aim)
 
 
 def other_action(state: State, avatar: int) -> int:
@@ -401,7 +428,7 @@ def _world_from(body: np.ndarray, x: float, z: float, heading: float) -> np.ndar
 
 
 def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.ndarray,
-             dur: np.ndarray, x0: float, z0: float, h0: float):
+             dur: np.ndarray, x0: float, z0: float, h0: np.ndarray):
     """Whether a chaser's hand comes within :data:`CATCH_DISTANCE` of the runaway's torso axis.
 
     Checked at the sampled instants of each candidate that the other avatar's known motion
@@ -417,7 +444,7 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
     if ctx.chasers[chooser] == ctx.chasers[target]:
         return np.zeros(len(cand), dtype=bool), np.full(len(cand), math.inf)
     if ctx.chasers[chooser]:
-        hands = _world_from(table.hands[cand], x0, z0, h0)
+        hands = _world_from(table.hands[cand], x0, z0, h0[:, None, None])
         hips, head = torso_at(opp_table, opp, times)
         dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
                           segment_distance(hands[:, :, 1], hips, head))
@@ -426,8 +453,8 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
         k = np.rint(frac * (K - 1)).astype(int)
         hands = _to_world(opp, opp_table.hands[opp.action, k])
         seg = table.torso[cand]
-        hips = _world_from(seg[:, :, 0], x0, z0, h0)
-        head = _world_from(seg[:, :, 1], x0, z0, h0)
+        hips = _world_from(seg[:, :, 0], x0, z0, h0[:, None])
+        head = _world_from(seg[:, :, 1], x0, z0, h0[:, None])
         dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
                           segment_distance(hands[:, :, 1], hips, head))
     hit = (dist <= CATCH_DISTANCE) & covered
@@ -441,23 +468,30 @@ def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTa
                     victim_hips: np.ndarray, victim_head: np.ndarray) -> int:
     """The hit reaction for an impact: by height (head or body), side and strength.
 
-    Height: the impact point is nearer the head than the hips' level plus two thirds of the
-    torso; strength: ``damage`` against :data:`HEAVY_HIT` and :data:`KNOCKDOWN_HIT`; side:
-    the reaction's direction matching where the strike arrived (victim's frame). Ties go to
-    the lowest index, so the choice is deterministic.
+    Height: the impact point is above the hips' level plus two thirds of the torso; strength:
+    ``damage`` against :data:`HEAVY_HIT` and :data:`KNOCKDOWN_HIT`; side: the reaction's
+    direction matching where the strike arrived (victim's frame); shorter reactions win
+    ties, then the lowest index, so the choice is deterministic. A step back (the table's
+    recoveries) stands in for a light or heavy reaction the library lacks.
     """
     height = 0 if point[1] >= victim_hips[1] + 0.66 * (victim_head[1] - victim_hips[1]) else 1
     strength = 2 if damage >= KNOCKDOWN_HIT else 1 if damage >= HEAVY_HIT else 0
     rel_x = (point[0] - victim_hips[0]) * math.cos(victim.heading) - (
         point[2] - victim_hips[2]) * math.sin(victim.heading)
     side = "left" if rel_x > 0.05 else "right" if rel_x < -0.05 else "middle"
-    best, best_score = int(table.reactions[0]), -math.inf
+    best, best_score = -1, -math.inf
     for i, reaction in enumerate(table.reactions):
         score = (-2.0 * abs(int(table.reaction_strength[i]) - strength)
                  - 1.0 * abs(int(table.reaction_height[i]) - height)
-                 + 0.5 * (table.actions[reaction].direction == side))
+                 + 0.5 * (table.actions[reaction].direction == side)
+                 - 0.1 * float(table.duration[reaction]))
         if score > best_score + 1e-12:
             best, best_score = int(reaction), score
+    # Stepping back to recover balance counts as a reaction of strength one half.
+    for recovery in table.recoveries:
+        score = -2.0 * abs(0.5 - strength) - 0.1 * float(table.duration[recovery])
+        if score > best_score + 1e-12:
+            best, best_score = int(recovery), score
     return best
 
 
@@ -472,6 +506,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
     table = ctx.tables[c]
     a = int(exp.candidates[k])
     x0, z0, h0 = exp.launch
+    h0 = h0 + float(exp.aim[k])
     t = exp.time
     avatars = list(state.avatars)
     me_old = state.avatars[c]
