@@ -7,9 +7,11 @@ phases: each foot's contact lasts ``0.6 m / speed`` (0.16-0.285 s) at a cadence 
 per second, so the feet are never planted together while running (Novacheck 1998, "The
 biomechanics of running", Gait & Posture 7: contact about 0.2 s and double float at jogging
 speeds of 3-4 m/s). In late stance the heel rises about the planted toe, so the toe never
-slides. Labels: ``run`` (start to the touchdown where braking begins), ``stop`` (braking to the
+slides. Labels: ``run`` (start to the first stance after braking begins), ``stop`` (braking to the
 centre of the next standing hold), ``turnLeft``/``turnRight``, ``stepLeft``/``stepRight``,
 all ``transition`` with height and direction ``none``; effector the foot that moves first.
+Every boundary lies at the centre of a standing hold except the run/stop cut: a run has no
+double support, so that cut is at mid-stance of the first contact after braking begins.
 """
 
 from __future__ import annotations
@@ -157,7 +159,7 @@ class _Schedule:
             self.place(foot, start + t_on, start + t_on + contact, xz, heading[mid], True,
                        lift_at)
             if stop_at is None and start + t_on >= stop_time:
-                stop_at = start + t_on
+                stop_at = start + t_on + 0.5 * contact
             last_td = (foot, start + t_on + contact)
             foot = 1 - foot
         end = start + duration
