@@ -84,13 +84,14 @@ def _hold_apex(x, inv_mass, group, height):
 
 @njit(cache=True)
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-           seg_radius, pair_i, pair_j, floor, pinned, pin_at, pin_group, pin_shift,
-           apex, apex_height, iterations):
+           seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
+           iterations):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
 
-    Pinned particles do not move for bones, but an opponent's capsule may shove them: the
-    shove is added to ``pin_shift`` ``(G, 3)`` of the particle's ``pin_group`` (its foot), so
-    the whole pinned foot follows it (a foot pushed slides). Each row of ``apex`` ``(A, 4)``
+    Pinned particles sit over their ``anchor`` ``(P, 3)`` (x, z) at their planned height
+    (``plan`` ``(P, 3)``) and move for nothing but the other fighter's pinned foot: two
+    planted feet pressed together slide apart (the shove moves their anchors). Each row of
+    ``apex`` ``(A, 4)``
     is a joint and three of its children: distances alone let the joint pop through its
     children's plane (a mirror image), so its signed height over that plane is held at
     ``apex_height`` ``(A,)`` metres.
@@ -99,8 +100,9 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     bone_inv_mass = np.where(pinned, 0.0, inv_mass)
     for p in range(count):
         if pinned[p]:
-            for c in range(3):
-                x[p, c] = pin_at[p, c] + pin_shift[pin_group[p], c]
+            x[p, 0] = anchor[p, 0]
+            x[p, 1] = plan[p, 1]
+            x[p, 2] = anchor[p, 2]
     a0 = np.empty(3)
     a1 = np.empty(3)
     b0 = np.empty(3)
@@ -160,24 +162,35 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 gia, gib = 1.0, 0.0
             if ja == jb:
                 gja, gjb = 1.0, 0.0
-            denom = (inv_mass[ia] * gia * gia + inv_mass[ib] * gib * gib
-                     + inv_mass[ja] * gja * gja + inv_mass[jb] * gjb * gjb)
+            weights = bone_inv_mass
+            denom = (weights[ia] * gia * gia + weights[ib] * gib * gib
+                     + weights[ja] * gja * gja + weights[jb] * gjb * gjb)
             if denom <= 0.0:
-                continue
+                # Two planted feet pressed together: they slide (their anchors move).
+                weights = inv_mass
+                denom = (weights[ia] * gia * gia + weights[ib] * gib * gib
+                         + weights[ja] * gja * gja + weights[jb] * gjb * gjb)
+                if denom <= 0.0:
+                    continue
             lam = depth / denom
             for p, g, sign in ((ia, gia, 1.0), (ib, gib, 1.0), (ja, gja, -1.0), (jb, gjb, -1.0)):
-                w = sign * lam * inv_mass[p] * g
+                # A contact near a pinned joint would fling its free neighbour: no particle
+                # moves further than the depth for one contact.
+                w = sign * min(lam * weights[p] * abs(g), depth)
+                if g < 0.0:
+                    w = -w
                 x[p, 0] += w * nx
                 x[p, 1] += w * ny
                 x[p, 2] += w * nz
                 if pinned[p]:
-                    pin_shift[pin_group[p], 0] += w * nx
-                    pin_shift[pin_group[p], 2] += w * nz
+                    anchor[p, 0] += w * nx
+                    anchor[p, 2] += w * nz
         for p in range(count):
             x[p, 1] = max(x[p, 1], floor[p])
             if pinned[p]:
-                for c in range(3):
-                    x[p, c] = pin_at[p, c] + pin_shift[pin_group[p], c]
+                x[p, 0] = anchor[p, 0]
+                x[p, 1] = plan[p, 1]
+                x[p, 2] = anchor[p, 2]
 
 
 @njit(cache=True)
@@ -210,14 +223,65 @@ def _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, mar
 
 
 @njit(cache=True)
+def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_ankle,
+                       leg_ball, leg_reach, foot_reach):
+    """Translate each fighter's free particles so its legs reach their pinned feet.
+
+    Leg ``g`` runs from particle ``leg_hip[g]`` to ``leg_ankle[g]`` (reach ``leg_reach[g]``
+    m) and on to ``leg_ball[g]`` (reach ``foot_reach[g]`` m from the hip).
+    """
+    count = x.shape[0]
+    fighters = fighter_of_particle.max() + 1
+    target = np.empty(3)
+    for _ in range(2):
+        shift = np.zeros((fighters, 3))
+        pulls = np.zeros(fighters)
+        for g in range(leg_hip.shape[0]):
+            if held[leg_ankle[g]]:
+                p = leg_ankle[g]
+                reach = leg_reach[g]
+            elif held[leg_ball[g]]:
+                p = leg_ball[g]
+                reach = foot_reach[g]
+            else:
+                continue
+            target[0] = anchor[p, 0] - x[leg_hip[g], 0]
+            target[1] = plan[p, 1] - x[leg_hip[g], 1]
+            target[2] = anchor[p, 2] - x[leg_hip[g], 2]
+            length = math.sqrt(target[0] ** 2 + target[1] ** 2 + target[2] ** 2)
+            if length <= reach:
+                continue
+            f = fighter_of_particle[p]
+            for c in range(3):
+                shift[f, c] += target[c] * ((length - reach) / length)
+            pulls[f] += 1.0
+        moved = False
+        for f in range(fighters):
+            if pulls[f] > 0.0:
+                for c in range(3):
+                    shift[f, c] /= pulls[f]
+                moved = True
+        if not moved:
+            return
+        for p in range(count):
+            if not held[p]:
+                f = fighter_of_particle[p]
+                for c in range(3):
+                    x[p, c] += shift[f, c]
+
+
+@njit(cache=True)
 def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
-               seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, pin_at, pin_group, apex,
-               apex_height, stiff, damp, impulse_frame, impulse, dt, iterations, margin):
+               seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
+               leg_ball, leg_reach, foot_reach, apex, apex_height, stiff, damp, impulse_frame,
+               impulse, dt, iterations, margin):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
     ``impulse_frame`` ``(F,)`` the row of ``impulse`` ``(H, P, 3)`` (m/s) applied at each
-    frame or -1, ``pin_group`` ``(P,)`` the foot each particle belongs to (0 for none).
+    frame or -1. A particle pinned (``pinned`` ``(F, P)``) keeps the floor position (x, z) it
+    had after the first frame of its pin, at its planned height. See
+    :func:`_reach_pinned_feet` for the legs and :func:`_relax` for the rest.
     """
     frames = plan.shape[0]
     count = plan.shape[1]
@@ -226,12 +290,10 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
     error_prev = np.zeros((count, 3))
     x = np.empty((count, 3))
     chosen = np.empty(pair_i.shape[0], dtype=np.int64)
-    pin_shift = np.zeros((pin_group.max() + 1, 3))
+    anchor = np.zeros((count, 3))
+    starting = np.zeros(count, dtype=np.bool_)
+    held = np.zeros(count, dtype=np.bool_)
     for k in range(frames):
-        for p in range(count):
-            if pinned[k, p] and (k == 0 or not pinned[k - 1, p]):
-                for c in range(3):
-                    pin_shift[pin_group[p], c] = 0.0
         for p in range(count):
             f = fighter_of_particle[p]
             for c in range(3):
@@ -243,12 +305,22 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                     error_prev[p, c] = error[p, c]
                     error[p, c] += dt * velocity
                 x[p, c] = plan[k, p, c] + error[p, c]
+        # A joint planted this frame is still free while this frame relaxes, so it lands
+        # clear of the opponent; it is then held where it landed.
+        for p in range(count):
+            starting[p] = pinned[k, p] and (k == 0 or not pinned[k - 1, p])
+            held[p] = pinned[k, p] and not starting[p]
+        _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
+                           leg_ball, leg_reach, foot_reach)
         n = _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, margin,
                         chosen)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], pinned[k],
-               pin_at[k], pin_group, pin_shift, apex, apex_height, iterations)
+               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
+               anchor, apex, apex_height, iterations)
         for p in range(count):
+            if starting[p]:
+                anchor[p, 0] = x[p, 0]
+                anchor[p, 2] = x[p, 2]
             for c in range(3):
                 error[p, c] = x[p, c] - plan[k, p, c]
                 if k == 0:

@@ -16,9 +16,9 @@ frame rate gives the same response and none is unstable. Per frame, in order:
 2. ``iterations`` times: bone and rigidity constraints, pushing apart the capsules of
    different fighters that overlap (the repulsion, as position projection), the ground
    plane (no joint below the floor or its planned height), and the supporting feet pinned
-   to the floor (the ball of the foot held at its mean planned floor position over the
-   contact phase, the ankle at its planned offset from it, so the foot is rigid and a heel
-   may still lift; an opponent's foot may shove a pinned foot, which then slides).
+   to the floor (the ball of the foot held where it was when the contact phase began, the
+   ankle at its planned offset from it, so the foot is rigid and a heel may still lift; an
+   opponent's foot may shove a pinned foot, which then slides).
 
 A landed hit (a ``hit`` Event) gives the struck capsule's joints ``hit_velocity_gain`` times
 the striking effector's velocity, and the whole struck body ``hit_body_share`` of it (the
@@ -58,7 +58,7 @@ class PhysicsParams:
     """Natural frequency of the PD pull toward the plan, Hz (an error halves in ~50 ms)."""
     damping_ratio: float = 1.0
     """PD damping ratio (1 is critical: back to the plan without overshoot)."""
-    iterations: int = 6
+    iterations: int = 16
     """Constraint relaxation passes per frame."""
     collision_margin_m: float = 0.03
     """Capsule pairs closer than this (surface to surface, metres) are checked every pass."""
@@ -102,6 +102,12 @@ class ParticleSystem:
     """``(S,)`` fighter of each capsule."""
     feet: list[tuple[np.ndarray, np.ndarray]]
     """Per fighter, (left, right) ``(2,)`` arrays of the (toe, ankle) particles of each foot."""
+    leg_hips: list[tuple[int, int]]
+    """Per fighter, (left, right) hip joint particle."""
+    leg_lengths: list[tuple[float, float]]
+    """Per fighter, (left, right) hip-to-ankle bone chain length, metres."""
+    foot_lengths: list[tuple[float, float]]
+    """Per fighter, (left, right) ankle-to-ball distance, metres."""
     mass: np.ndarray
     """``(P,)`` particle masses, kg: each capsule's volume of water shared by its two joints."""
     apex: np.ndarray
@@ -131,6 +137,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
     edge_i, edge_j, edge_length = [], [], []
     segs = {k: [] for k in ("a", "b", "ta", "tb", "r", "f")}
     feet = []
+    leg_hips, leg_lengths, foot_lengths = [], [], []
     masses = []
     apex, apex_height = [], []
     base = 0
@@ -185,6 +192,18 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         joints = motion.joints
         feet.append((glob[[joints.left_toe, joints.left_foot]],
                      glob[[joints.right_toe, joints.right_foot]]))
+        leg_hips.append((int(glob[joints.left_hip]), int(glob[joints.right_hip])))
+        chains = []
+        for hip, ankle in ((joints.left_hip, joints.left_foot), (joints.right_hip, joints.right_foot)):
+            chain, joint = 0.0, ankle
+            while joint != hip and joint >= 0:
+                chain += lengths[joint]
+                joint = int(parents[joint])
+            chains.append(chain)
+        leg_lengths.append((chains[0], chains[1]))
+        foot_lengths.append(tuple(float(np.linalg.norm(gpos0[toe] - gpos0[ankle])) for toe, ankle
+                                  in ((joints.left_toe, joints.left_foot),
+                                      (joints.right_toe, joints.right_foot))))
         base += count
     return ParticleSystem(
         particle_of_joint, np.concatenate(fighter_of_particle),
@@ -192,40 +211,54 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         np.asarray(edge_length, dtype=float),
         np.concatenate(segs["a"]), np.concatenate(segs["b"]), np.concatenate(segs["ta"]),
         np.concatenate(segs["tb"]), np.concatenate(segs["r"]), np.concatenate(segs["f"]), feet,
-        np.concatenate(masses), np.asarray(apex, dtype=np.int64).reshape(-1, 4),
+        leg_hips, leg_lengths, foot_lengths, np.concatenate(masses), np.asarray(apex, dtype=np.int64).reshape(-1, 4),
         np.asarray(apex_height, dtype=float))
 
 
-def _pins(system: ParticleSystem, plan: np.ndarray, supports: list[np.ndarray]
-          ) -> tuple[np.ndarray, np.ndarray]:
-    """``(F, P)`` pinned mask and ``(F, P, 3)`` pin positions of the supporting feet."""
+FLAT_FOOT_M = 0.02
+"""A supporting foot's ankle is pinned only while within this height of its lowest in the
+contact phase (a flat foot), metres; otherwise only the ball is, and the heel may roll."""
+
+
+def _pins(system: ParticleSystem, plan: np.ndarray, supports: list[np.ndarray]) -> np.ndarray:
+    """``(F, P)`` bool: which particles are pinned to the floor on each frame.
+
+    The ball of a supporting foot (toe joint) is pinned over the whole contact phase; the
+    ankle while the foot is flat (:data:`FLAT_FOOT_M`).
+    """
     frames, count = plan.shape[:2]
     mask = np.zeros((frames, count), dtype=bool)
-    where = plan.copy()
     for f, support in enumerate(supports):
         for side in (0, 1):
             toe, ankle = (int(p) for p in system.feet[f][side])
             on = np.asarray(support[:, side], dtype=bool)
+            mask[on, toe] = True
+            if ankle == toe:
+                continue
             edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
             for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-                # The ball of the foot stays at its mean planned floor position; the ankle
-                # keeps its planned offset from it, so the pinned foot is rigid and may roll.
-                ball = plan[start:stop, toe].mean(axis=0)
-                shift = ball - plan[start:stop, toe]
-                shift[:, 1] = 0.0
-                for particle in {toe, ankle}:
-                    where[start:stop, particle] = plan[start:stop, particle] + shift
-                    mask[start:stop, particle] = True
-    return mask, where
+                height = plan[start:stop, ankle, 1]
+                mask[start:stop, ankle] = height <= height.min() + FLAT_FOOT_M
+    return mask
 
 
-def _pin_groups(system: ParticleSystem) -> np.ndarray:
-    """``(P,)`` int foot of each particle (1, 2, ... per fighter and side; 0 for none)."""
-    group = np.zeros(system.particle_count, dtype=np.int64)
+LEG_REACH_SHARE = 0.98
+"""Share of thigh plus shin length a leg may span to a pinned ankle before the body moves."""
+
+
+def _legs(system: ParticleSystem) -> tuple[np.ndarray, ...]:
+    """Per leg ``(G,)``: hip, ankle and ball particles, reach (m) to the ankle and to the ball."""
+    hip, ankle, ball, reach, foot_reach = [], [], [], [], []
     for f, sides in enumerate(system.feet):
-        for side, particles in enumerate(sides):
-            group[particles] = 1 + 2 * f + side
-    return group
+        for side, (toe, foot) in enumerate(sides):
+            hip.append(system.leg_hips[f][side])
+            ankle.append(int(foot))
+            ball.append(int(toe))
+            reach.append(LEG_REACH_SHARE * system.leg_lengths[f][side])
+            foot_reach.append(LEG_REACH_SHARE * system.leg_lengths[f][side]
+                              + system.foot_lengths[f][side])
+    as_int = [np.asarray(v, dtype=np.int64) for v in (hip, ankle, ball)]
+    return (*as_int, np.asarray(reach, dtype=float), np.asarray(foot_reach, dtype=float))
 
 
 def _gain_tables(params: PhysicsParams, fps: float, frames: int, fighters: int,
@@ -307,8 +340,17 @@ def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
     (computed with :func:`usdfight.analysis.contacts.foot_contacts` when ``None``);
     ``bodies`` default to :func:`usdfight.physics.bodies.body_capsules` of each skeleton.
     """
+    return simulate_particles(motions, events, fps, support, params, bodies)[0]
+
+
+def simulate_particles(motions: list[FighterMotion], events: list[Event], fps: float,
+                       support: list[np.ndarray] | None = None,
+                       params: PhysicsParams | None = None,
+                       bodies: list[BodyModel] | None = None
+                       ) -> tuple[list[FighterMotion], list[np.ndarray]]:
+    """:func:`simulate`, also returning each fighter's simulated joint positions ``(F, J, 3)``."""
     if not motions:
-        return []
+        return [], []
     params = params or PhysicsParams()
     frames = int(motions[0].lrot.shape[0])
     for motion in motions:
@@ -328,10 +370,11 @@ def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
         plan[:, glob] = gpos  # aliased joints write the same position as their owner
     particles = run_particles(system, plan, events, [m.fighter for m in motions], fps,
                               support, params)
-    out = []
+    out, positions = [], []
     for motion, glob, (grot, _) in zip(motions, system.particle_of_joint, plan_joints):
-        out.append(positions_to_motion(motion, particles[:, glob], grot))
-    return out
+        positions.append(particles[:, glob])
+        out.append(positions_to_motion(motion, positions[-1], grot))
+    return out, positions
 
 
 def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
@@ -339,7 +382,7 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
                   params: PhysicsParams) -> np.ndarray:
     """Simulated particle positions ``(F, P, 3)``, metres, tracking ``plan`` ``(F, P, 3)``."""
     frames, count = plan.shape[:2]
-    pinned, pin_at = _pins(system, plan, support)
+    pinned = _pins(system, plan, support)
     floor = np.minimum(plan[..., 1], 0.0)
     impulses, hit_frames = _hit_impulses(system, plan, events, paths, fps, params)
     stiff, damp = _gain_tables(params, fps, frames, len(paths), hit_frames)
@@ -354,6 +397,6 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         system.edge_i, system.edge_j, system.edge_length, system.seg_a, system.seg_b,
         system.seg_ta, system.seg_tb, system.seg_radius, pair_i.astype(np.int64),
         pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
-        np.ascontiguousarray(pin_at), _pin_groups(system), system.apex,
+        *_legs(system), system.apex,
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m))
