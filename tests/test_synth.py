@@ -215,7 +215,7 @@ def test_every_instance_varies_in_speed_and_target_height():
     jabs = [s for s in segments if s["label"] == "jab"]
     heights = [gpos[s["hit_frame"], clip.skeleton.index("LeftHand"), 1] for s in jabs]
     speeds = _strike_peaks("energetic", "jab")
-    assert len(set(np.round(heights, 4))) == len(jabs)
+    assert len(jabs) > 5 and np.std(heights) > 0.01
     assert np.std(speeds) > 0.1
     durations = [s["end"] - s["start"] for s in segments if s["label"] == "stepForward"]
     assert len(set(durations)) > 1

@@ -22,7 +22,7 @@ cross 7.0, hook 10 (its sweep partly cancels the wind-up), uppercut 7.6, front k
 roundhouse 15 m/s, with about 8% per-instance variation; measured on a 90 s take (seed 3)
 the effector peaks have medians of jab 5.7, cross 6.4, hook 6.2, uppercut 6.4 m/s relative
 to the hips and front kick 10.6, roundhouse 11.6 m/s in the world: the low end of the
-published ranges, as shadow boxing is. The tired performer's speeds are scaled by 0.70.
+published ranges, as shadow boxing is. The tired performer's speeds are scaled by 0.66.
 
 Labels (``usdfight.records`` vocabulary). Height and direction say where an attack arrives
 in the DEFENDER's frame, facing the performer: a lead (left) hook arrives at the defender's
@@ -74,12 +74,14 @@ class Style:
     hold: tuple[float, float]
     """Range of the guard hold between actions, seconds."""
     footwork: float
-    """Period of the light alternating hops kept up during attacks and defenses, seconds
-    (0: the feet stay planted)."""
+    """Period of the light alternating foot lifts kept up during attacks, defenses and hit
+    reactions, seconds (0: the feet stay planted)."""
     retract: float
     """Duration of a punch's retraction over its extension."""
     weights: dict
     """Relative frequency of each action maker name."""
+    combo: float = 0.0
+    """Chance that a punch opens a combination of two or three punches (short holds)."""
 
 
 STYLES = {
@@ -87,12 +89,12 @@ STYLES = {
         "jab": 14, "straight": 11, "hook": 8, "uppercut": 5, "front_kick": 2, "round_kick": 2,
         "parry": 2, "block": 1.5, "duck": 1.5, "sway": 1, "slip": 2,
         "step": 5, "turn": 1, "bounce": 3,
-        "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}),
-    "tired": Style("tired", 0.70, 1.45, 0.95, 0.12, (0.45, 1.30), 0.0, 2.0, {
+        "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}, 0.4),
+    "tired": Style("tired", 0.66, 1.45, 0.95, 0.12, (0.45, 1.30), 0.5, 2.0, {
         "jab": 9, "straight": 7, "hook": 5, "uppercut": 3,
         "parry": 3, "block": 3, "duck": 1.5, "sway": 1.5, "slip": 2,
         "step": 6, "turn": 1.2, "bounce": 1,
-        "head_snap": 0.8, "body_hit": 0.8, "stagger": 0.5, "knockdown": 0.2}),
+        "head_snap": 0.8, "body_hit": 0.8, "stagger": 0.5, "knockdown": 0.2}, 0.1),
 }
 
 # Guard pose in the heading frame: hand targets relative to the hips joint, metres.
@@ -569,9 +571,12 @@ class _Author:
                  "body_hit": self.body_hit, "stagger": self.stagger,
                  "knockdown": self.knockdown}[name]
         act = maker()
-        if act.labels[0].kind in ("attack", "defense"):
+        if act.labels[0].kind in ("attack", "defense") or name in ("head_snap", "body_hit"):
             self.add_footwork(act)
         return act
+
+
+_PUNCHES = ("jab", "straight", "hook", "uppercut")
 
 
 def _coverage_order(style: Style, rng: np.random.Generator) -> list[str]:
@@ -627,8 +632,16 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
     t = author.uniform(*style.hold)
     holds.append((0.0, t))
     total = times[-1]
+    combo: list[str] = []
     while True:
-        pick = coverage.pop(0) if coverage else str(rng.choice(names, p=weights))
+        if combo:
+            pick = combo.pop(0)
+        elif coverage:
+            pick = coverage.pop(0)
+        else:
+            pick = str(rng.choice(names, p=weights))
+            if pick in _PUNCHES and rng.random() < style.combo:
+                combo = [str(p) for p in rng.choice(_PUNCHES, size=int(rng.integers(1, 3)))]
         if pick == "step":
             pick = "step:" + _step_toward_home(scheduled, rng)
         if pick.startswith("step:"):
@@ -636,6 +649,8 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
         else:
             act = author.make(pick)
         hold = author.uniform(*style.hold)
+        if combo:  # the next punch of a combination follows after a brief set
+            hold = author.uniform(0.06, 0.1)
         if t + act.duration + 0.1 > total:
             break
         scheduled.append((t, act))
