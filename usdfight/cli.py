@@ -284,6 +284,9 @@ def _add_ingest(sub) -> None:
                         "rightHand, leftShoulder, rightShoulder, leftHip, rightHip)")
     p.add_argument("--animation", metavar="PRIM",
                    help="SkelAnimation prim path to read from USD takes (default: the first)")
+    p.add_argument("--no-source-files", action="store_true",
+                   help="do not record the take files in fight:sourceFiles (for libraries "
+                        "shipped without their takes)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=_run_ingest)
@@ -325,7 +328,7 @@ def _run_ingest(args: argparse.Namespace) -> int:
     library, report = build_library(clips, name, args.performer, overrides,
                                     tuple(args.style_tag), progress,
                                     source=", ".join(args.takes))
-    write_library(output, library, source_files=list(args.takes))
+    write_library(output, library, source_files=[] if args.no_source_files else list(args.takes))
     report["output"] = str(output)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True, default=str))

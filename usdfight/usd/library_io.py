@@ -42,8 +42,8 @@ def write_library(path: str | os.PathLike, library: MotionLibrary,
                   source_files: list[str] | None = None) -> Path:
     """Write ``library`` as a layer at ``path`` (``.usdc``/``.usd`` binary, ``.usda`` text).
 
-    ``source_files`` are the capture files per take (written as asset paths); by default the
-    takes' ``meta['source']``. Returns the path.
+    ``source_files`` are the capture files per take (written as asset paths relative to the
+    library, those that exist); by default the takes' ``meta['source']``. Returns the path.
     """
     ensure_registered()
     path = Path(path)
@@ -86,8 +86,13 @@ def write_library(path: str | os.PathLike, library: MotionLibrary,
     _set(root, "fight:jointRoles", Sdf.ValueTypeNames.TokenArray, list(ROLES))
     _set(root, "fight:roleJoints", Sdf.ValueTypeNames.TokenArray,
          [names[index_of[roles[role]]] for role in ROLES])
-    _set(root, "fight:sourceFiles", Sdf.ValueTypeNames.AssetArray,
-         [Sdf.AssetPath(os.path.basename(str(s))) for s in source_files])
+    # Capture files that exist are recorded relative to the library, so the pair can move
+    # together; a temporary take that is gone would only be an unresolvable dependency.
+    existing = [os.path.relpath(Path(s).resolve(), path.resolve().parent).replace(os.sep, "/")
+                for s in source_files if Path(s).is_file()]
+    if existing:
+        _set(root, "fight:sourceFiles", Sdf.ValueTypeNames.AssetArray,
+             [Sdf.AssetPath(s) for s in existing])
     root.CreateRelationship("fight:skeleton", custom=False).SetTargets([skeleton_path])
     root.CreateRelationship("fight:animations", custom=False).SetTargets(animation_paths)
     del uniform
