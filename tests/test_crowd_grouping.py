@@ -132,3 +132,13 @@ def test_a_window_starts_exactly_on_the_last_pose_and_blends_into_its_own_motion
     assert np.allclose(out_pos[0], previous_pos)
     dots = np.abs(np.sum(out_rot[8:] * lrot[8:], axis=-1))
     assert np.allclose(dots, 1.0) and np.allclose(out_pos[8:], lpos[8:])
+
+
+def test_opponents_switch_when_another_opponent_gets_clearly_closer():
+    paths = ["/r1", "/b1", "/r2", "/b2"]
+    teams = ["red", "blue", "red", "blue"]
+    previous = Grouping((FightGroup(("/b1", "/r1"), True), FightGroup(("/b2", "/r2"), True)), ())
+    # r1 has moved next to b2 and r2 next to b1; the old partners are 3 m apart.
+    positions = [(0.0, 0.0), (3.0, 0.0), (3.0, 0.6), (0.0, 0.6)]
+    grouping = form_groups(paths, teams, positions, radius=4.0, previous=previous)
+    assert _groups(grouping) == [("/b1", "/r2"), ("/b2", "/r1")]

@@ -2,22 +2,22 @@
 
 A crowd is never searched as one game tree: fighters are split into small *fight groups*
 of two to four fighters of at most two teams, each solved with its own tree. Groups are
-re-formed at every planning-window boundary, that is every ``fight:regroupInterval``
-seconds of the FightShot (the window length, see :mod:`usdfight.crowd.windows`). At each
-boundary, in this order:
+re-formed from scratch at every planning-window boundary, that is every
+``fight:regroupInterval`` seconds of the FightShot (the window length, see
+:mod:`usdfight.crowd.windows`), from where the fighters stand, in this order:
 
-1. **Drift.** A previous group keeps the members that still have an opponent of the group
-   within ``leave_factor * radius`` (hysteresis: a pair does not flicker apart at the
-   radius); a member that drifted apart leaves; a group left with one team dissolves.
-2. **Pairing.** Free fighters within ``radius`` of a free opponent pair up, nearest pairs
-   first (previous partners count as ``partner_bonus`` times closer, so pairs stay stable).
-3. **Joining.** A free fighter within ``radius`` of a group with room (fewer than
+1. **Pairing.** Fighters within ``radius`` of an opponent pair up, nearest pairs first.
+   Fighters who were in one group in the last window count as ``partner_bonus`` times their
+   distance (hysteresis): a pair stays together until its members drift apart (beyond
+   ``radius / partner_bonus``) or one of them gets clearly closer to another opponent,
+   which is when opponents switch.
+2. **Joining.** A fighter left over within ``radius`` of a group with room (fewer than
    ``max_size`` members, and the fighter's team already one of the group's teams, so a
-   group never holds three teams) joins it: a new fighter came close.
-4. **Approach.** A fighter with no opponent in reach is paired with the nearest *free*
+   group never holds three teams) joins the nearest such group: a new fighter came close.
+3. **Approach.** A fighter with no opponent in reach is paired with the nearest *free*
    opponent anywhere in the layout (an approach group: the planner's distance term walks
    both in through the graph's stepping and turning transitions).
-5. **Reinforcement.** A fighter still alone (every opponent is taken) joins the nearest
+4. **Reinforcement.** A fighter still alone (every opponent is taken) joins the nearest
    group with room it may join, at any distance, and walks in; failing that it idles.
 
 Every fighter's opponents inside its group are passed to the planner as explicit
@@ -35,8 +35,6 @@ from scipy.spatial import cKDTree
 
 MAX_GROUP_SIZE = 4
 """Largest fight group (the paper's trees hold two or three avatars)."""
-LEAVE_FACTOR = 1.25
-"""A group member leaves when no opponent of the group is within this times the radius."""
 PARTNER_BONUS = 0.8
 """Previous partners are paired as if this factor closer (keeps stable pairs stable)."""
 
@@ -87,7 +85,6 @@ def form_groups(paths: list[str] | tuple[str, ...], teams: list[str] | tuple[str
                 previous: Grouping | None = None,
                 opponents: list[tuple[str, ...]] | None = None,
                 max_size: int = MAX_GROUP_SIZE,
-                leave_factor: float = LEAVE_FACTOR,
                 partner_bonus: float = PARTNER_BONUS) -> Grouping:
     """Fight groups for fighters at ``positions`` ``(N, 2)`` floor (x, z) metres.
 
@@ -118,42 +115,30 @@ def form_groups(paths: list[str] | tuple[str, ...], teams: list[str] | tuple[str
 
     groups: list[list[int]] = []
     partners: set[tuple[int, int]] = set()
-    # 1. Drift: keep what still holds together.
     if previous is not None:
         for group in previous.groups:
             members = sorted(rank[p] for p in group.members if p in rank)
-            for a in members:
-                for b in members:
-                    if a < b:
-                        partners.add((a, b))
-            changed = True
-            while changed and members:
-                changed = False
-                for a in list(members):
-                    if not any(eligible(a, b) and dist(a, b) <= leave_factor * radius
-                               for b in members if b != a):
-                        members.remove(a)
-                        changed = True
-            if len(members) >= 2 and len({team[m] for m in members}) >= 2:
-                groups.append(members)
-    member_of = {m: g for g, members in enumerate(groups) for m in members}
+            partners.update((a, b) for a in members for b in members if a < b)
+    member_of: dict[int, int] = {}
 
-    tree = cKDTree(pos) if count else None
-    near_pairs = sorted(tree.query_pairs(radius)) if count else []
-
-    # 2. Pairing of free fighters in reach, nearest first.
+    # 1. Pairing, nearest first, previous partners counted closer.
     def pair_key(pair: tuple[int, int]) -> tuple[float, int, int]:
         a, b = pair
         factor = partner_bonus if (a, b) in partners else 1.0
         return (dist(a, b) * factor, a, b)
 
-    for a, b in sorted(near_pairs, key=pair_key):
-        if a in member_of or b in member_of or not eligible(a, b):
+    tree = cKDTree(pos) if count else None
+    reach = radius / partner_bonus if partners else radius
+    candidates = [pair for pair in (sorted(tree.query_pairs(reach)) if count else [])
+                  if eligible(*pair) and pair_key(pair)[0] <= radius]
+    near_pairs = [pair for pair in candidates if dist(*pair) <= radius]
+    for a, b in sorted(candidates, key=pair_key):
+        if a in member_of or b in member_of:
             continue
         groups.append([a, b])
         member_of[a] = member_of[b] = len(groups) - 1
 
-    # 3. Joining: a free fighter in reach of a group with room.
+    # 2. Joining: a free fighter in reach of a group with room.
     def may_join(fighter: int, g: int) -> bool:
         members = groups[g]
         if len(members) >= max_size:
@@ -176,7 +161,7 @@ def form_groups(paths: list[str] | tuple[str, ...], teams: list[str] | tuple[str
             groups[g].append(free)
             member_of[free] = g
 
-    # 4. Approach: pair the remaining free fighters with the nearest free opponent.
+    # 3. Approach: pair the remaining free fighters with the nearest free opponent.
     free = [i for i in range(count) if i not in member_of]
     if len(free) >= 2:
         free_tree = cKDTree(pos[free])
@@ -195,7 +180,7 @@ def form_groups(paths: list[str] | tuple[str, ...], teams: list[str] | tuple[str
             groups.append([a, b])
             member_of[a] = member_of[b] = len(groups) - 1
 
-    # 5. Reinforcement: join the nearest group with room, at any distance.
+    # 4. Reinforcement: join the nearest group with room, at any distance.
     for a in range(count):
         if a in member_of:
             continue

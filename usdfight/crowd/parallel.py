@@ -106,9 +106,13 @@ class TaskRunner:
             self._client = Client(self.scheduler, set_as_default=False)
             self._libraries_future = self._client.scatter(self.libraries, broadcast=True)
         elif self.workers > 1:
+            # forkserver, not fork: the parent may hold pxr's worker threads; the server
+            # imports the solver once and forks every worker from it.
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("forkserver" if "forkserver" in methods
                                                   else "spawn")
+            if context.get_start_method() == "forkserver":
+                context.set_forkserver_preload(["usdfight.crowd.pieces", "usdfight.plan"])
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context,
                                              initializer=_init_worker,
                                              initargs=(self.libraries, self.solver))
