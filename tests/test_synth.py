@@ -297,3 +297,16 @@ def test_cli_writes_a_usd_take_that_reads_back_to_the_same_pose(tmp_path):
     back = read_animation(path)
     assert back.skeleton.names == clip.skeleton.names and back.frame_count == clip.frame_count
     assert np.max(np.abs(back.global_transforms()[1] - clip.global_transforms()[1])) < 1e-5
+
+
+@pytest.mark.parametrize("fps", (24.0, 30.0))
+def test_film_frame_rates_keep_boundaries_in_double_support_and_feet_fixed(fps):
+    clip, segments = generate_take("energetic", 30.0, 5, fps=fps)
+    contacts = clip.meta["contacts"]
+    assert clip.frame_count == int(30 * fps)
+    assert all(contacts[s["start"]].all() for s in segments[1:])
+    _, gpos = clip.global_transforms()
+    for foot, toe in enumerate(("LeftToeBase", "RightToeBase")):
+        position = gpos[:, clip.skeleton.index(toe)]
+        for first, stop in _runs(contacts[:, foot]):
+            assert np.linalg.norm(position[first:stop] - position[first], axis=-1).max() < 0.01

@@ -651,6 +651,7 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
         hold = author.uniform(*style.hold)
         if combo:  # the next punch of a combination follows after a brief set
             hold = author.uniform(0.06, 0.1)
+        hold = max(hold, 4.0 / fps)  # a double-support hold of at least a few frames
         if t + act.duration + 0.1 > total:
             break
         scheduled.append((t, act))
