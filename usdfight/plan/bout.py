@@ -198,7 +198,8 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
 
 def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
                fps: float, seed: int, budget_nodes: int | None = None,
-               beam: int | None = DEFAULT_BEAM) -> BoutResult:
+               beam: int | None = DEFAULT_BEAM,
+               decision_log: list | None = None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -208,7 +209,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     decision that would exceed it raises :class:`SearchTooLarge` naming the fighter.
     ``beam`` is the plausibility beam: every node with two or more plies below it, the root
     included, expands only its ``beam`` best choices by immediate edge value; the last ply
-    always evaluates every unpruned choice; ``None`` searches full width.
+    always evaluates every unpruned choice; ``None`` searches full width. With a
+    ``decision_log`` list, every search appends ``(chooser, state, root uses)`` so a
+    benchmark can replay the very same decisions.
     """
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam)
     tables = ctx.tables
@@ -241,6 +244,10 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                     if launched_at > now - REPETITION_WINDOW:
                         counts[action] += 1
                 ctx.root_uses[i] = counts
+            if decision_log is not None:
+                decision_log.append((c, State(state.avatars, tuple(() for _ in fighters),
+                                              state.caught),
+                                     [u.copy() for u in ctx.root_uses]))
             searcher = Searcher(ctx, root=c)
             style = fighters[c].style
             root_state = State(state.avatars, tuple(() for _ in fighters), state.caught)

@@ -640,19 +640,21 @@ class Searcher:
         return max(values) if maximising else min(values)
 
     def alphabeta(self, state: State, depth: int, alpha: float, beta: float,
-                  path: float = 0.0) -> float:
-        """Fail-hard alpha-beta value of ``state`` (children ordered by their edge value).
+                  path: float = 0.0, exp: Expansion | None = None) -> float:
+        """Fail-soft alpha-beta value of ``state`` (children ordered by their edge value).
 
         At the last ply the children's values are the path plus their edge values, already
         known from the expansion; the leaves counted are those a sequential alpha-beta in that
-        order visits (up to and including the first cut-off).
+        order visits (up to and including the first cut-off). ``exp`` is the node's expansion
+        when the caller already made it.
         """
         if depth == 0 or is_terminal(self.ctx, state):
             self.stats.leaves += 1
             return path
         chooser = next_chooser(self.ctx, state, self.root)
-        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
-        self.stats.nodes += 1
+        if exp is None:
+            exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
+            self.stats.nodes += 1
         maximising = self._maximising(chooser)
         values = path + exp.value
         order = expanded_children(self.ctx, exp, values, maximising, depth)
@@ -699,16 +701,39 @@ class Searcher:
         order = expanded_children(self.ctx, exp, values, True, depth)
         best = -math.inf
         out = np.full(len(values), -math.inf)
-        for k in (np.sort(order) if not use_alphabeta else order):
+        if not use_alphabeta:
+            for k in np.sort(order):
+                out[k] = self.minimax(child(self.ctx, state, exp, int(k)), depth - 1,
+                                      float(values[k]))
+            return exp, out
+        # Root ordering by a one-ply look-ahead: each kept choice's node is expanded once
+        # (alpha-beta expands it anyway and reuses it) and the choices are searched in the
+        # order of their value after the best immediate reply.
+        subs, looks, estimates = [], [], []
+        for k in order:
             sub = child(self.ctx, state, exp, int(k))
-            if not use_alphabeta:
-                v = self.minimax(sub, depth - 1, float(values[k]))
-            elif exact:
-                v = self.alphabeta(sub, depth - 1, -math.inf, math.inf, float(values[k]))
+            look = None
+            estimate = float(values[k])
+            if not is_terminal(self.ctx, sub):
+                chooser = next_chooser(self.ctx, sub, self.root)
+                look = expand(self.ctx, sub, chooser, self.root, stats=self.stats,
+                              prune=self.prune)
+                self.stats.nodes += 1
+                replies = estimate + look.value
+                estimate = float(replies.max() if self._maximising(chooser) else replies.min())
+            subs.append(sub)
+            looks.append(look)
+            estimates.append(estimate)
+        for i in np.argsort(-np.array(estimates), kind="stable"):
+            k = order[i]
+            if exact:
+                v = self.alphabeta(subs[i], depth - 1, -math.inf, math.inf, float(values[k]),
+                                   looks[i])
             else:
                 # Open just below the best so far, so a tie is resolved exactly.
                 alpha = best - 1e-9 * max(1.0, abs(best)) if best > -math.inf else -math.inf
-                v = self.alphabeta(sub, depth - 1, alpha, math.inf, float(values[k]))
+                v = self.alphabeta(subs[i], depth - 1, alpha, math.inf, float(values[k]),
+                                   looks[i])
             out[k] = v
             best = max(best, v)
         return exp, out
