@@ -473,7 +473,7 @@ class _Author:
         for k in range(hops):
             start = k * period
             lift = self.uniform(0.06, 0.09)
-            act.feet.append(FootMove((foot + k) % 2, start, period * 0.8,
+            act.feet.append(FootMove((foot + k) % 2, start, period * 0.95,
                                      self.rng.normal(0.0, 0.015, 2), lift=lift))
             act.go_and_back(HIP, [0.0, 0.025, 0.0], start, period * 0.4, 0.0, period * 0.4)
         act.duration = hops * period
@@ -558,7 +558,7 @@ class _Author:
         pace = act.duration / hops
         foot = int(self.rng.integers(0, 2))
         for k in range(hops):
-            act.feet.append(FootMove((foot + k) % 2, k * pace, pace * 0.8,
+            act.feet.append(FootMove((foot + k) % 2, k * pace, pace,
                                      self.rng.normal(0.0, 0.012, 2),
                                      lift=self.uniform(0.08, 0.11)))
 
