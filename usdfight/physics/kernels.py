@@ -224,11 +224,12 @@ def _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, mar
 
 @njit(cache=True)
 def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_ankle,
-                       leg_ball, leg_reach, foot_reach):
+                       leg_ball, leg_reach, foot_reach, reach_share):
     """Translate each fighter's free particles so its legs reach their pinned feet.
 
-    Leg ``g`` runs from particle ``leg_hip[g]`` to ``leg_ankle[g]`` (reach ``leg_reach[g]``
-    m) and on to ``leg_ball[g]`` (reach ``foot_reach[g]`` m from the hip).
+    Leg ``g`` runs from particle ``leg_hip[g]`` to ``leg_ankle[g]`` (bones ``leg_reach[g]``
+    m long) and on to ``leg_ball[g]`` (``foot_reach[g]`` m from the hip when straight). A
+    leg may span ``reach_share`` of that, or as much as the plan has it span if more.
     """
     count = x.shape[0]
     fighters = fighter_of_particle.max() + 1
@@ -249,6 +250,11 @@ def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_
             target[1] = plan[p, 1] - x[leg_hip[g], 1]
             target[2] = anchor[p, 2] - x[leg_hip[g], 2]
             length = math.sqrt(target[0] ** 2 + target[1] ** 2 + target[2] ** 2)
+            # Never ask for a more bent leg than the plan has.
+            planned = 0.0
+            for c in range(3):
+                planned += (plan[p, c] - plan[leg_hip[g], c]) ** 2
+            reach = max(reach_share * reach, min(math.sqrt(planned), reach))
             if length <= reach:
                 continue
             f = fighter_of_particle[p]
@@ -273,8 +279,8 @@ def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_
 @njit(cache=True)
 def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
                seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
-               leg_ball, leg_reach, foot_reach, apex, apex_height, stiff, damp, impulse_frame,
-               impulse, dt, iterations, margin):
+               leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
+               impulse_frame, impulse, dt, iterations, margin):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -311,7 +317,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
             starting[p] = pinned[k, p] and (k == 0 or not pinned[k - 1, p])
             held[p] = pinned[k, p] and not starting[p]
         _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
-                           leg_ball, leg_reach, foot_reach)
+                           leg_ball, leg_reach, foot_reach, reach_share)
         n = _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, margin,
                         chosen)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,

@@ -68,8 +68,11 @@ def away_from_hits(frame_count: int, fps: float, events: list[Event], fighter: s
 
 def head_push_along_impulse(gpos: np.ndarray, joints: JointMap, event: Event, fps: float,
                             after_s: float = 0.1) -> float:
-    """How far the struck head moves along the hit's velocity within ``after_s`` s, metres."""
-    k = round(event.time * fps)
+    """How far the struck head moves along the hit's velocity within ``after_s`` s, metres.
+
+    Measured from the last frame before the hit, so the first simulated step counts.
+    """
+    k = max(round(event.time * fps) - 1, 0)
     stop = min(k + max(round(after_s * fps), 1), gpos.shape[0] - 1)
     direction = np.asarray(event.velocity, dtype=float)
     direction = direction / max(float(np.linalg.norm(direction)), 1e-12)

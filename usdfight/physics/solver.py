@@ -243,20 +243,20 @@ def _pins(system: ParticleSystem, plan: np.ndarray, supports: list[np.ndarray]) 
 
 
 LEG_REACH_SHARE = 0.98
-"""Share of thigh plus shin length a leg may span to a pinned ankle before the body moves."""
+"""Share of thigh plus shin length a leg may span to a pinned ankle before the body moves
+toward it (more when the plan itself has the leg straighter)."""
 
 
 def _legs(system: ParticleSystem) -> tuple[np.ndarray, ...]:
-    """Per leg ``(G,)``: hip, ankle and ball particles, reach (m) to the ankle and to the ball."""
+    """Per leg ``(G,)``: hip, ankle and ball particles, straight length (m) to ankle and ball."""
     hip, ankle, ball, reach, foot_reach = [], [], [], [], []
     for f, sides in enumerate(system.feet):
         for side, (toe, foot) in enumerate(sides):
             hip.append(system.leg_hips[f][side])
             ankle.append(int(foot))
             ball.append(int(toe))
-            reach.append(LEG_REACH_SHARE * system.leg_lengths[f][side])
-            foot_reach.append(LEG_REACH_SHARE * system.leg_lengths[f][side]
-                              + system.foot_lengths[f][side])
+            reach.append(system.leg_lengths[f][side])
+            foot_reach.append(system.leg_lengths[f][side] + system.foot_lengths[f][side])
     as_int = [np.asarray(v, dtype=np.int64) for v in (hip, ankle, ball)]
     return (*as_int, np.asarray(reach, dtype=float), np.asarray(foot_reach, dtype=float))
 
@@ -397,6 +397,6 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         system.edge_i, system.edge_j, system.edge_length, system.seg_a, system.seg_b,
         system.seg_ta, system.seg_tb, system.seg_radius, pair_i.astype(np.int64),
         pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
-        *_legs(system), system.apex,
+        *_legs(system), LEG_REACH_SHARE, system.apex,
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m))

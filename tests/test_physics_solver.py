@@ -1,0 +1,150 @@
+"""Contact physics on tiny fighters: tracking, contacts, pinned feet, hits, rotations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.test_physics_bodies import tiny_skeleton
+from usdfight.errors import BadInput
+from usdfight.motion.rotations import quat_from_yaw
+from usdfight.motion.skeleton import fk
+from usdfight.physics import PhysicsParams, simulate
+from usdfight.physics.bodies import body_capsules, max_penetration
+from usdfight.physics.metrics import bone_length_error, head_push_along_impulse
+from usdfight.physics.retarget import positions_to_motion
+from usdfight.physics.solver import simulate_particles
+from usdfight.records import Event, FighterMotion
+
+
+def standing(path: str, z: float, heading: float, frames: int = 40) -> FighterMotion:
+    """The tiny stick figure standing still at (0, z) facing ``heading``."""
+    skeleton, joints = tiny_skeleton()
+    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (frames, skeleton.joint_count, 1))
+    lrot[:, 0] = quat_from_yaw(heading)
+    lpos = np.tile(skeleton.offsets, (frames, 1, 1))
+    lpos[:, 0] = [0.0, 0.9, z]
+    return FighterMotion(path, skeleton, joints, lrot, lpos)
+
+
+def world(motion: FighterMotion) -> np.ndarray:
+    return fk(motion.lrot, motion.lpos, motion.skeleton.parents)[1]
+
+
+def both_feet_down(motion: FighterMotion) -> np.ndarray:
+    return np.ones((motion.lrot.shape[0], 2), dtype=bool)
+
+
+def test_a_fighter_nobody_touches_follows_its_plan():
+    motion = standing("/A", 0.0, 0.0)
+    motion.lpos[:, 0, 0] = np.linspace(0.0, 0.5, motion.lpos.shape[0])  # walks sideways
+    (out,) = simulate([motion], [], 60.0, support=[np.zeros((40, 2), dtype=bool)])
+    assert np.abs(world(out) - world(motion)).max() < 1e-6
+
+
+def test_overlapping_fighters_are_pushed_apart_to_within_two_centimetres():
+    a = standing("/A", -0.1, 0.0)
+    b = standing("/B", 0.1, np.pi)
+    bodies = [body_capsules(m.skeleton, m.joints) for m in (a, b)]
+    before = max_penetration(bodies, [world(a), world(b)])
+    out = simulate([a, b], [], 60.0, support=[both_feet_down(a), both_feet_down(b)])
+    after = max_penetration(bodies, [world(m) for m in out])
+    assert before.min() > 0.05
+    assert after.max() <= 0.02
+
+
+def test_written_joints_lie_on_the_particles_and_keep_bone_lengths():
+    a = standing("/A", -0.15, 0.0)
+    b = standing("/B", 0.15, np.pi)
+    out, particles = simulate_particles([a, b], [], 60.0,
+                                        support=[both_feet_down(a), both_feet_down(b)])
+    for motion, simulated in zip(out, particles):
+        assert np.linalg.norm(world(motion) - simulated, axis=-1).max() < 0.01
+        lengths = motion.skeleton.bone_lengths()
+        assert bone_length_error(world(motion), motion.skeleton.parents, lengths) < 0.005
+
+
+def test_a_supporting_foot_stays_put_while_the_plan_slides_it():
+    motion = standing("/A", 0.0, 0.0)
+    motion.lpos[:, 0, 2] = np.linspace(0.0, 0.05, 40)  # the whole plan skates 5 cm
+    support = both_feet_down(motion)
+    (out,) = simulate([motion], [], 60.0, support=[support])
+    toe = world(out)[:, motion.joints.left_toe]
+    planned_toe = world(motion)[:, motion.joints.left_toe]
+    assert np.linalg.norm(planned_toe[-1] - planned_toe[0]) > 0.04
+    assert np.linalg.norm(toe[1:, [0, 2]] - toe[1, [0, 2]], axis=-1).max() < 0.005
+
+
+def head_hit(target: FighterMotion, time: float, speed: float = 6.0) -> Event:
+    head = world(target)[round(time * 60.0), target.joints.head]
+    return Event(time=time, kind="hit", actor="/B", target=target.fighter,
+                 point=tuple(head), velocity=(0.0, 0.0, -speed))
+
+
+def test_a_head_hit_snaps_the_head_along_the_punch_then_it_returns_to_the_plan():
+    motion = standing("/A", 0.0, 0.0, frames=90)
+    event = head_hit(motion, 0.25)
+    (out,) = simulate([motion], [event], 60.0, support=[both_feet_down(motion)])
+    pushed = head_push_along_impulse(world(out), motion.joints, event, 60.0)
+    still = head_push_along_impulse(world(motion), motion.joints, event, 60.0)
+    assert pushed > still + 0.02
+    late = np.linalg.norm(world(out)[-1] - world(motion)[-1], axis=-1).max()
+    assert late < 0.01
+
+
+def test_hit_response_is_the_same_at_thirty_and_sixty_frames_per_second():
+    pushes = []
+    for fps in (30.0, 60.0):
+        frames = int(fps)
+        motion = standing("/A", 0.0, 0.0, frames=frames)
+        event = head_hit(motion, 0.2)
+        event = Event(time=0.2, kind="hit", actor="/B", target="/A", point=event.point,
+                      velocity=event.velocity)
+        (out,) = simulate([motion], [event], fps, support=[np.ones((frames, 2), dtype=bool)])
+        pushes.append(head_push_along_impulse(world(out), motion.joints, event, fps))
+    assert pushes[0] == pytest.approx(pushes[1], rel=0.25)
+
+
+def test_same_input_gives_identical_bytes():
+    a = standing("/A", -0.1, 0.0)
+    b = standing("/B", 0.1, np.pi)
+    events = [head_hit(b, 0.2)]
+    events = [Event(time=0.2, kind="hit", actor="/A", target="/B", point=events[0].point,
+                    velocity=(0.0, 0.0, 6.0))]
+    support = [both_feet_down(a), both_feet_down(b)]
+    first = simulate([a, b], events, 60.0, support=support)
+    second = simulate([a, b], events, 60.0, support=support)
+    for x, y in zip(first, second):
+        assert x.lrot.tobytes() == y.lrot.tobytes()
+        assert x.lpos.tobytes() == y.lpos.tobytes()
+
+
+def test_retarget_of_the_planned_positions_gives_back_the_planned_rotations():
+    motion = standing("/A", 0.0, 0.3, frames=5)
+    rng = np.random.default_rng(3)
+    twist = rng.normal(scale=0.3, size=(5, motion.skeleton.joint_count, 3))
+    from scipy.spatial.transform import Rotation
+
+    motion.lrot[:, 1:] = Rotation.from_rotvec(twist[:, 1:].reshape(-1, 3)).as_quat().reshape(
+        5, -1, 4)
+    grot, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
+    out = positions_to_motion(motion, gpos, grot)
+    dots = np.abs(np.sum(out.lrot * motion.lrot, axis=-1))
+    assert dots.min() > 1.0 - 1e-9
+
+
+def test_motions_of_different_lengths_are_refused():
+    with pytest.raises(BadInput, match="frames"):
+        simulate([standing("/A", 0.0, 0.0, 10), standing("/B", 1.0, 0.0, 12)], [], 60.0)
+
+
+def test_stiffer_tracking_returns_sooner_after_a_hit():
+    motion = standing("/A", 0.0, 0.0, frames=60)
+    event = head_hit(motion, 0.1)
+    support = [both_feet_down(motion)]
+    offsets = []
+    for hz in (1.0, 4.0):
+        params = PhysicsParams(hit_frequency_hz=hz, tracking_frequency_hz=hz)
+        (out,) = simulate([motion], [event], 60.0, support=support, params=params)
+        offsets.append(np.linalg.norm(world(out)[30] - world(motion)[30], axis=-1).max())
+    assert offsets[1] < offsets[0]
