@@ -357,12 +357,26 @@ def _add_synth(sub) -> None:
 
 
 def _run_synth(args: argparse.Namespace) -> int:
-    from usdfight.synth import write_take_files
+    from pathlib import Path
 
+    from usdfight.synth import TAKE_SUFFIXES, generate_take, write_labels
+
+    take = Path(args.output)
+    if take.suffix.lower() not in TAKE_SUFFIXES:
+        raise BadUsage(f"synth: {take}: the take must be written as "
+                       f"{', '.join(TAKE_SUFFIXES)}")
     _say(args, f"synth: {args.performer}, {args.seconds:g} s at {args.fps:g} fps, "
                f"seed {args.seed}")
-    take, labels = write_take_files(args.output, args.performer, args.seconds, args.seed,
-                                    args.fps)
+    clip, segments = generate_take(args.performer, args.seconds, args.seed, args.fps)
+    if take.suffix.lower() == ".bvh":
+        from usdfight.motion.bvh import write_bvh
+
+        write_bvh(take, clip)
+    else:
+        from usdfight.usd.skel import write_take
+
+        write_take(take, clip)
+    labels = write_labels(take, clip, segments)
     _say(args, f"synth: wrote {take} and {labels}")
     return EXIT_OK
 
