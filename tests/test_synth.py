@@ -273,7 +273,7 @@ def test_synth_and_analysis_never_import_each_other(repo):
     analysis = _imports(repo / "usdfight" / "analysis")
     assert not any(name.startswith("usdfight.analysis") for name in synth)
     assert not any(name.startswith("usdfight.synth") for name in analysis)
-    assert not any(name.startswith("pxr") for name in synth)
+    assert not any(name.startswith(("pxr", "usdfight.usd")) for name in synth)
 
 
 def test_reference_metrics_imports_nothing_from_usdfight(repo):

@@ -9,6 +9,6 @@ answer sheet the analysis is measured against. The generator never imports
 from __future__ import annotations
 
 from usdfight.synth.body import sample_skeleton
-from usdfight.synth.take import PERFORMERS, generate_take, write_take_files
+from usdfight.synth.take import PERFORMERS, TAKE_SUFFIXES, generate_take, write_labels
 
-__all__ = ["PERFORMERS", "generate_take", "sample_skeleton", "write_take_files"]
+__all__ = ["PERFORMERS", "TAKE_SUFFIXES", "generate_take", "sample_skeleton", "write_labels"]

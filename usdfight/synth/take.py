@@ -1,7 +1,8 @@
-"""One sample take end to end: author the performance, solve the skeleton, write files.
+"""One sample take end to end: author the performance, solve the skeleton, label it.
 
-``generate_take`` is the Python API; ``write_take_files`` is what ``usdfight synth`` runs: the
-take as BVH (centimetres) or a UsdSkel layer, and ``<stem>.labels.json`` beside it.
+``generate_take`` is the Python API. ``usdfight synth`` writes its clip as BVH (centimetres,
+``usdfight.motion.bvh``) or a UsdSkel layer (``usdfight.usd.skel``, the only place that
+imports ``pxr``) and the labels with :func:`write_labels` as ``<stem>.labels.json`` beside it.
 """
 
 from __future__ import annotations
@@ -99,24 +100,14 @@ def labels_path(take_path: str | Path) -> Path:
     return take_path.with_name(take_path.stem + ".labels.json")
 
 
-def write_take_files(path: str | Path, performer: str, seconds: float, seed: int,
-                     fps: float = 60.0) -> tuple[Path, Path]:
-    """Generate a take and write it (``.bvh`` or a USD layer) plus its labels; returns both paths."""
+TAKE_SUFFIXES = (".bvh", ".usda", ".usdc", ".usd")
+"""File suffixes a sample take can be written as (BVH here, USD by ``usdfight.usd.skel``)."""
+
+
+def write_labels(take_path: str | Path, clip: Clip, segments: list[dict]) -> Path:
+    """Write ``<stem>.labels.json`` beside ``take_path`` atomically; returns its path."""
     from usdfight.fileio import atomic_write_text
 
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".bvh", ".usda", ".usdc", ".usd"):
-        raise BadUsage(f"{path}: the take must be written as .bvh, .usda, .usdc or .usd")
-    clip, segments = generate_take(performer, seconds, seed, fps)
-    if suffix == ".bvh":
-        from usdfight.motion.bvh import write_bvh
-
-        write_bvh(path, clip)
-    else:
-        from usdfight.usd.skel import write_take
-
-        write_take(path, clip)
-    labels = labels_path(path)
+    labels = labels_path(take_path)
     atomic_write_text(labels, json.dumps(labels_document(clip, segments), indent=1) + "\n")
-    return path, labels
+    return labels
