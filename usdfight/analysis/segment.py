@@ -14,7 +14,9 @@ of the acceleration of the joints is large", because the body is then mid-action
    a held block or a crouch is calm but mid-action. "Far" is beyond the take's median
    distance of calm double-support poses from the guard, or :data:`GUARD_RMS_PER_HEIGHT`
    standing heights, whichever is larger. Each remaining stretch of double support is a
-   candidate cut at its centre.
+   candidate cut at its centre. Between the punches of a combination the body passes right
+   through its guard (within :data:`GUARD_SNAP` of the near distance) with the arms still
+   braking; there the energy limit is :data:`COMBINATION_VETO` instead.
 3. **Support cuts** (running): where the take goes :data:`RUN_GAP_SECONDS` or more without
    any double support while the hips travel (:data:`RUN_SPEED_PER_LEG`), the centre of each single-support phase (one foot down) in that
    stretch is a candidate instead, with no veto: a runner is never still.
@@ -45,16 +47,20 @@ VETO_PER_MEDIAN = 0.6
 """Double-support frames are not cut where the energy exceeds this times the take median."""
 GUARD_RMS_PER_HEIGHT = 0.01
 """Poses within this RMS distance of the guard (in standing heights) are always near it."""
+GUARD_SNAP = 0.5
+"""Poses within this share of the near-guard distance are right in the guard."""
+COMBINATION_VETO = 3.0
+"""Right in the guard, double support is cut up to this times the take's median energy."""
 RUN_GAP_SECONDS = 0.6
 """Stretches this long without double support are cut at single-support centres, seconds."""
 RUN_SPEED_PER_LEG = 1.5 / 0.9
 """... when the hips travel at least this fast on average over the stretch, leg lengths per
 second (1.5 m/s for a 0.9 m leg), so a boxer bouncing on the spot is not a runner."""
-MIN_ACTION_SECONDS = 0.4
+MIN_ACTION_SECONDS = 0.35
 """Shortest action and smallest spacing of cuts, seconds."""
 MIN_RUN_ACTION_SECONDS = 0.25
 """Smallest spacing of support cuts while running, seconds (a stride is short)."""
-MAX_ACTION_SECONDS = 2.5
+MAX_ACTION_SECONDS = 2.9
 """Longest action before it is split at its calmest frame, seconds (below the 3 s limit)."""
 
 CUT_RULES = ("doubleSupport", "support", "maxLength", "takeStart", "takeEnd")
@@ -97,18 +103,20 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
 
 
-def near_guard(poses: np.ndarray, candidates: np.ndarray, stand_height: float) -> np.ndarray:
-    """``(F,)`` bool: poses ``(F, J, 3)`` (body frame, metres) near the guard pose.
+def guard_distance(poses: np.ndarray, candidates: np.ndarray,
+                   stand_height: float) -> tuple[np.ndarray, float]:
+    """RMS distance ``(F,)`` of poses ``(F, J, 3)`` (body frame, metres) from the guard pose,
+    and the distance within which a pose counts as near the guard, metres.
 
     The guard is the median of the ``candidates`` poses (calm double support); near is
     within the median candidate distance or :data:`GUARD_RMS_PER_HEIGHT` standing heights.
     """
     if not candidates.any():
-        return np.ones(poses.shape[0], dtype=bool)
+        return np.zeros(poses.shape[0]), 0.0
     guard = np.median(poses[candidates], axis=0)
     distance = np.sqrt(np.mean(np.sum((poses - guard) ** 2, axis=-1), axis=-1))
     limit = max(float(np.median(distance[candidates])), GUARD_RMS_PER_HEIGHT * stand_height)
-    return distance <= limit
+    return distance, limit
 
 
 def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int = 0,
@@ -134,7 +142,11 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
     # calm stretch of double support is cut at its centre.
     cuttable = double & (calm <= VETO_PER_MEDIAN)
     if poses is not None:
-        cuttable &= near_guard(poses, cuttable, stand_height)
+        distance, limit = guard_distance(poses, cuttable, stand_height)
+        # Combinations: between two punches the body passes back through its guard with the
+        # arms still braking, so a pose right in the guard is cut at a higher energy.
+        in_guard = double & (distance <= GUARD_SNAP * limit) & (calm <= COMBINATION_VETO)
+        cuttable = (cuttable & (distance <= limit)) | in_guard
     for first, last in runs(cuttable):
         candidates[(first + last) // 2] = "doubleSupport"
     run_gap = round(RUN_GAP_SECONDS * fps)
