@@ -262,6 +262,45 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     dx, dz = _yaw_apply(hc, table.delta[cand, 0], table.delta[cand, 1])
     ex, ez = x0 + dx, z0 + dz
     ox, oz, _ = position_at(opp_table, opp, t_end)
+    # Pruning of implausible choices (never of forced edges), unless nothing is left; done
+    # first so the objective and the hit tests are computed for the kept choices only.
+    m = len(cand)
+    if prune and not forced and m > 1:
+        keep = np.ones(m, dtype=bool)
+        if not ctx.chase:
+            # Out of reach: at its hit time the effector would miss the opponent's body (where
+            # its known motion, or its last pose, puts it) by more than the slack.
+            if striking.any():
+                fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, hc[idx])
+                hips, head = torso_at(opp_table, opp, hit_at)
+                gap = segment_distance(fist, hips, head) - BODY_RADIUS
+                far = idx[gap > REACH_SLACK]
+                keep[far] = False
+                if stats is not None:
+                    stats.out_of_reach += len(far)
+            threatened = any(
+                state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
+                and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
+            if not threatened:
+                keep &= kind != DEFENSE
+                if stats is not None:
+                    stats.idle_defense += int(np.sum(kind == DEFENSE))
+        mx, mz, _ = position_at(opp_table, opp, t + 0.5 * dur)
+        bx, bz = _yaw_apply(hc, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
+        close = (np.hypot(x0 + bx - mx, z0 + bz - mz) < PENETRATION) | (
+            np.hypot(ex - ox, ez - oz) < PENETRATION)
+        keep &= ~close
+        if stats is not None:
+            stats.penetrating += int(close.sum())
+            stats.candidates += m
+        if keep.any() and not keep.all():
+            if stats is not None:
+                stats.pruned += int(m - keep.sum())
+            sel = np.flatnonzero(keep)
+            cand, kind, aim, hc, dur, t_end = cand[sel], kind[sel], aim[sel], hc[sel], dur[sel], \
+                t_end[sel]
+            ex, ez, ox, oz, striking = ex[sel], ez[sel], ox[sel], oz[sel], striking[sel]
+            m = len(cand)
     facing = hc + table.head_end[cand]
     heading_end = hc + table.turn[cand]
     checkpoint = None
@@ -276,7 +315,6 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     j_me = -cost - style.w_dur * dur - style.w_rep * uses
     sign = 1.0 if ctx.teams[chooser] == ctx.teams[root] else -1.0
     value = sign * j_me
-    m = len(cand)
     end = t_end.copy()
     # (i) the chooser's attacks against the target's known action.
     own_hit = np.where(striking, t + table.hit_time[cand], math.inf)
@@ -366,49 +404,6 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             else:
                 gain = opp_sign * ctx.styles[target].wd_plus_short - sign * style.wd_minus
             value = value + np.where(caught, gain * CATCH_DAMAGE, 0.0)
-    # Pruning of implausible choices (never of forced edges), unless nothing is left.
-    if prune and not forced and m > 1:
-        keep = np.ones(m, dtype=bool)
-        if not ctx.chase:
-            # Out of reach: at its hit time the effector would be farther than the slack from
-            # the opponent's body (where its known motion, or its last pose, puts it).
-            attacking = np.flatnonzero(kind == ATTACK)
-            if len(attacking):
-                fist = _world_from(table.effector_at_hit[cand[attacking]], x0, z0, hc[attacking])
-                hips, head = torso_at(opp_table, opp, own_hit[attacking])
-                gap = segment_distance(fist, hips, head) - BODY_RADIUS
-                far = attacking[gap > REACH_SLACK]
-                keep[far] = False
-                if stats is not None:
-                    stats.out_of_reach += len(far)
-            threatened = any(
-                state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
-                and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
-            if not threatened:
-                keep &= kind != DEFENSE
-                if stats is not None:
-                    stats.idle_defense += int(np.sum(kind == DEFENSE))
-        mid = t + 0.5 * dur
-        mx, mz, _ = position_at(opp_table, opp, mid)
-        bx, bz = _yaw_apply(hc, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
-        close = (np.hypot(x0 + bx - mx, z0 + bz - mz) < PENETRATION) | (
-            np.hypot(ex - ox, ez - oz) < PENETRATION)
-        keep &= ~close
-        if stats is not None:
-            stats.penetrating += int(close.sum())
-        if stats is not None:
-            stats.candidates += m
-        if keep.any() and not keep.all():
-            if stats is not None:
-                stats.pruned += int(m - keep.sum())
-            sel = np.flatnonzero(keep)
-            cand = cand[sel]
-            value, end, own_hit, own_resolved = value[sel], end[sel], own_hit[sel], own_resolved[sel]
-            own_lands, own_damage, own_effect = own_lands[sel], own_damage[sel], own_effect[sel]
-            caught, catch_time, aim = caught[sel], catch_time[sel], aim[sel]
-            for entry in incoming:
-                for i in (2, 3, 4, 5):
-                    entry[i] = entry[i][sel]
     return Expansion(chooser=chooser, time=t, candidates=cand, value=value,
                      launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,

@@ -40,13 +40,22 @@ class Segment:
     """Floor position (metres) and heading (radians) of the body frame at launch."""
 
 
+_TAKE_CACHE: dict = {}
+
+
 def _take_headings(library: MotionLibrary, take_index: int, cache: dict):
-    """(root world positions (F, 3), headings (F,), lrot, lpos) of a take, cached."""
+    """(world joint positions (F, J, 3), headings (F,)) of a take, measured once per take."""
     key = (id(library), take_index)
     if key not in cache:
         take = library.takes[take_index]
-        _, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
-        cache[key] = (gpos, headings(gpos, library.joints))
+        entry = _TAKE_CACHE.get(id(take))
+        if entry is None or entry[0] is not take:
+            _, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
+            if len(_TAKE_CACHE) > 32:
+                _TAKE_CACHE.clear()
+            entry = (take, gpos, headings(gpos, library.joints))
+            _TAKE_CACHE[id(take)] = entry
+        cache[key] = entry[1:]
     return cache[key]
 
 
