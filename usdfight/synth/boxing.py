@@ -59,7 +59,7 @@ HAND_NAMES = ("LeftHand", "RightHand")
 
 
 @dataclass(frozen=True)
-class Style:
+class BoxerStyle:
     """How one performer moves."""
 
     name: str
@@ -85,12 +85,12 @@ class Style:
 
 
 STYLES = {
-    "energetic": Style("energetic", 1.0, 1.0, 0.93, 0.0, (0.08, 0.22), 0.30, 1.6, {
+    "energetic": BoxerStyle("energetic", 1.0, 1.0, 0.93, 0.0, (0.08, 0.22), 0.30, 1.6, {
         "jab": 14, "straight": 11, "hook": 8, "uppercut": 5, "front_kick": 2, "round_kick": 2,
         "parry": 2, "block": 1.5, "duck": 1.5, "sway": 1, "slip": 2,
         "step": 5, "turn": 1, "bounce": 3,
         "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}, 0.4),
-    "tired": Style("tired", 0.66, 1.45, 0.95, 0.12, (0.45, 1.30), 0.5, 2.0, {
+    "tired": BoxerStyle("tired", 0.66, 1.45, 0.95, 0.12, (0.45, 1.30), 0.5, 2.0, {
         "jab": 9, "straight": 7, "hook": 5, "uppercut": 3,
         "parry": 3, "block": 3, "duck": 1.5, "sway": 1.5, "slip": 2,
         "step": 6, "turn": 1.2, "bounce": 1,
@@ -160,7 +160,7 @@ class Act:
 class _Author:
     """Makes the actions of one performer from its style and a seeded generator."""
 
-    def __init__(self, style: Style, rng: np.random.Generator):
+    def __init__(self, style: BoxerStyle, rng: np.random.Generator):
         self.style = style
         self.rng = rng
         self.guard = GUARD_HANDS + np.array([0.0, -style.guard_drop, -0.03 * style.guard_drop / 0.12])
@@ -579,7 +579,7 @@ class _Author:
 _PUNCHES = ("jab", "straight", "hook", "uppercut")
 
 
-def _coverage_order(style: Style, rng: np.random.Generator) -> list[str]:
+def _coverage_order(style: BoxerStyle, rng: np.random.Generator) -> list[str]:
     """Every action maker of the style once (steps in all four directions), shuffled."""
     names = [n for n in style.weights if n != "step"]
     names = list(rng.permutation(names))
