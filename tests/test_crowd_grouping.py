@@ -142,3 +142,15 @@ def test_opponents_switch_when_another_opponent_gets_clearly_closer():
     positions = [(0.0, 0.0), (3.0, 0.0), (3.0, 0.6), (0.0, 0.6)]
     grouping = form_groups(paths, teams, positions, radius=4.0, previous=previous)
     assert _groups(grouping) == [("/b1", "/r2"), ("/b2", "/r1")]
+
+
+def test_overlapping_group_members_are_pushed_just_apart():
+    from usdfight.crowd.solve import MIN_SEPARATION_M, separate_overlaps
+
+    positions = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.0, 5.0]])
+    out = separate_overlaps(positions)
+    gaps = np.linalg.norm(out[:, None] - out[None], axis=-1)[np.triu_indices(4, 1)]
+    assert gaps.min() >= MIN_SEPARATION_M
+    assert np.allclose(out.mean(axis=0), positions.mean(axis=0))
+    apart = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert separate_overlaps(apart).tobytes() == apart.tobytes()

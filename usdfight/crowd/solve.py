@@ -185,6 +185,35 @@ def group_window(fighters: list[records.Fighter], state: CrowdState,
                        previous=state.grouping, opponents=[tuple(f.opponents) for f in fighters])
 
 
+MIN_SEPARATION_M = 0.35
+"""Group members closer than this at a window start are pushed apart (the planner refuses
+overlapping starts, below 0.3 m); the offset blend hides the few centimetres."""
+
+
+def separate_overlaps(positions: np.ndarray, min_distance: float = MIN_SEPARATION_M,
+                      iterations: int = 8) -> np.ndarray:
+    """Floor positions ``(N, 2)`` metres with every pair at least ``min_distance`` apart:
+    each overlapping pair moves apart along its line, half each (coincident ones along +x
+    in input order). Pure and deterministic; positions already apart are returned as is."""
+    out = np.array(positions, dtype=float)
+    for _ in range(iterations):
+        moved = False
+        for a in range(len(out)):
+            for b in range(a + 1, len(out)):
+                gap = out[b] - out[a]
+                distance = float(np.hypot(*gap))
+                if distance >= min_distance:
+                    continue
+                direction = gap / distance if distance > 1e-9 else np.array([1.0, 0.0])
+                push = 0.5 * (min_distance - distance) + 1e-6
+                out[a] -= push * direction
+                out[b] += push * direction
+                moved = True
+        if not moved:
+            break
+    return out
+
+
 def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: Grouping,
                  window: Window, settings: CrowdSettings, last_window: bool) -> list[GroupTask]:
     """One task per group (and per idle fighter) of ``window``, in prim-path order."""
@@ -203,6 +232,11 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
                                    heading=state.headings[path], opponents=opponents,
                                    path_points=points)
 
+    def separated(members: tuple[records.Fighter, ...]) -> tuple[records.Fighter, ...]:
+        positions = separate_overlaps(np.array([f.position for f in members], dtype=float))
+        return tuple(dataclasses.replace(f, position=(float(x), float(z)))
+                     for f, (x, z) in zip(members, positions))
+
     tasks = []
     common = {"window": window, "fps": settings.fps, "blend_frames": settings.blend_frames,
                   "last_window": last_window, "budget_nodes": settings.budget_nodes}
@@ -210,7 +244,7 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
         in_group = opponents_in_group(group, paths, teams, explicit)
         tasks.append(GroupTask(
             members=group.members,
-            fighters=tuple(placed(p, in_group[p]) for p in group.members),
+            fighters=separated(tuple(placed(p, in_group[p]) for p in group.members)),
             seed=group_seed(settings.seed, window.index, group.members),
             previous_pose={p: state.poses[p] for p in group.members if p in state.poses},
             engaged=group.engaged, **common))
