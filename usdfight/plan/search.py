@@ -149,6 +149,12 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
     Past its (possibly cut) end the avatar stays where the end left it.
     """
     a = avatar.action
+    if isinstance(time, float):
+        frac = min(max((min(time, avatar.end) - avatar.start) / table.duration[a], 0.0), 1.0)
+        bx, bz = table.hips_path[a, round(frac * (K - 1))]
+        cos, sin = math.cos(avatar.heading), math.sin(avatar.heading)
+        return (avatar.x + bx * cos + bz * sin, avatar.z - bx * sin + bz * cos,
+                avatar.heading + table.turn[a] * frac)
     t = np.minimum(time, avatar.end)
     frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
     k = np.rint(frac * (K - 1)).astype(int)
