@@ -577,6 +577,27 @@ class _Author:
 
 
 _PUNCHES = ("jab", "straight", "hook", "uppercut")
+_SWAY = ((HIP, 3, 0.008), (CHEST, 3, 0.015), (HEAD, 2, 0.02), (LHAND, 3, 0.01), (RHAND, 3, 0.01))
+"""Channels that drift slowly even in a held guard: (first channel, width, amplitude m/rad)."""
+
+
+def _idle_sway(times: np.ndarray, style: BoxerStyle, rng: np.random.Generator) -> np.ndarray:
+    """``(F, CHANNELS)`` slow smooth sway and breathing: a held guard is never frozen still.
+
+    Each channel is a sum of three sinusoids of 0.15-0.6 Hz with random phases (the tired
+    boxer sways 50% more and more slowly); amplitudes are a centimetre or a degree, so they
+    change no strike, contact or segment.
+    """
+    sway = np.zeros((times.shape[0], CHANNELS))
+    scale = 1.0 if style.tempo <= 1.0 else 1.5
+    for first, width, amplitude in _SWAY:
+        for channel in range(first, first + width):
+            for _ in range(3):
+                frequency = rng.uniform(0.15, 0.6) / style.tempo
+                phase = rng.uniform(0.0, 2.0 * np.pi)
+                sway[:, channel] += (scale * amplitude / 3.0) * np.sin(
+                    2.0 * np.pi * frequency * times + phase)
+    return sway
 
 
 def _coverage_order(style: BoxerStyle, rng: np.random.Generator) -> list[str]:
@@ -665,7 +686,7 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
     for start, act in scheduled:
         for channel, delta, begin, duration in act.moves:
             tracks.add(channel, delta, start + begin, duration)
-    channels = tracks.values()
+    channels = tracks.values() + _idle_sway(times, style, rng)
 
     # Feet and heading, in world space.
     heading = np.zeros(frames)
