@@ -243,6 +243,7 @@ def _run_solve(args: argparse.Namespace) -> int:
     written = write_result(out, args.shot, setup, result,
                            {"command": command, "input_hash": setup.input_hash,
                             "seed": setup.seed}, fighter_suffix=suffix)
+    crowd_run.finished(args, setup, out)  # the crowd work folder goes once the result is out
     _say(args, f"solve: wrote {out} ({len(written)} files, {len(result.events)} events)")
     if args.json:
         summary = {"output": str(out), "seed": setup.seed,
@@ -522,6 +523,8 @@ def _add_preview(sub) -> None:
                    help="render through this UsdGeom.Camera prim, e.g. /World/Cam")
     p.add_argument("--no-overlay", action="store_true",
                    help="leave out names, actions, damage and the frame caption")
+    p.add_argument("--fxaa", action="store_true",
+                   help="smooth edges (FXAA; about twice the render time without a GPU)")
     p.add_argument("--show", action="store_true",
                    help="open an interactive window (play, pause, scrub) instead of writing "
                         "frames; needs a display")
@@ -561,7 +564,7 @@ def _run_preview(args: argparse.Namespace) -> int:
         every=args.every, size=parse_size(args.size), exr=args.exr,
         contact_sheet=Path(args.contact_sheet) if args.contact_sheet else None,
         sheet_frames=args.sheet_frames, mp4=Path(args.mp4) if args.mp4 else None,
-        camera=args.camera, overlay=not args.no_overlay)
+        camera=args.camera, overlay=not args.no_overlay, anti_aliasing=args.fxaa)
     if args.every < 1:
         raise BadUsage(f"--every {args.every}: give a whole number of frames, 1 or more")
     if args.show:

@@ -11,7 +11,9 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +23,9 @@ from usdfight.errors import BadUsage
 from usdfight.preview.shot import PreviewShot
 
 log = logging.getLogger(__name__)
+
+_WRITES_IN_FLIGHT = 4
+"""Frames rendered ahead of the image writer at most (bounds the memory held)."""
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(frames_done, frames_total)`` after each frame."""
@@ -52,6 +57,8 @@ class PreviewOptions:
     """Prim path of a UsdGeom.Camera to render through; ``None`` frames the fight automatically."""
     overlay: bool = True
     """Draw names, current actions, damage and the shot/frame caption."""
+    anti_aliasing: bool = False
+    """Smooth edges with FXAA (about twice the render time on a CPU rasteriser)."""
     stem: str = "preview"
     """File name stem of the frames."""
 
@@ -130,7 +137,12 @@ def render_preview(shot: PreviewShot, options: PreviewOptions,
     sheet_tiles: list[tuple[np.ndarray, str]] = []
     outputs = PreviewOutputs()
     extension = "exr" if options.exr else "png"
-    renderer = FrameRenderer(shot, options.size, overlay=options.overlay)
+    write = write_exr if options.exr else write_png
+    renderer = FrameRenderer(shot, options.size, overlay=options.overlay,
+                             anti_aliasing=options.anti_aliasing)
+    # Image encoding (OpenImageIO releases the GIL) overlaps the next frame's render.
+    writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="preview-write")
+    pending: deque[Future] = deque()
     try:
         if options.mp4 is not None:
             movie = MovieWriter(options.mp4, shot.fps / options.every)
@@ -138,8 +150,10 @@ def render_preview(shot: PreviewShot, options: PreviewOptions,
             image = renderer.render(frame)
             time_code = float(shot.time_codes[frame])
             target = output_dir / frame_name(time_code, options.stem, extension)
-            metadata = frame_metadata(shot.name, time_code)
-            (write_exr if options.exr else write_png)(target, image, metadata)
+            pending.append(writer.submit(write, target, image,
+                                         frame_metadata(shot.name, time_code)))
+            while len(pending) > _WRITES_IN_FLIGHT:
+                pending.popleft().result()
             outputs.frames.append(target)
             outputs.time_codes.append(time_code)
             if movie is not None:
@@ -148,11 +162,16 @@ def render_preview(shot: PreviewShot, options: PreviewOptions,
                 sheet_tiles.append((image, f"{time_code:g}"))
             if progress is not None:
                 progress(position + 1, indices.size)
+        while pending:
+            pending.popleft().result()
     except BaseException as exc:
+        for future in pending:
+            future.cancel()
         if movie is not None:
             movie.close(exc)
         raise
     finally:
+        writer.shutdown(wait=True)
         renderer.close()
     if movie is not None:
         movie.close()

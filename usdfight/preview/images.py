@@ -22,6 +22,9 @@ from usdfight.fileio import atomic_path
 
 PNG_COMPRESSION = 3
 """zlib level for PNG frames: level 3 writes about twice as fast as 6 for 5-10 % more bytes."""
+PNG_FILTER_NONE = 8
+"""libpng's "no row filter": rendered frames (flat shaded areas) come out both smaller and
+about twice as fast to write as with libpng's adaptive filtering."""
 
 
 def frame_name(time_code: float, stem: str = "preview", extension: str = "png") -> str:
@@ -54,6 +57,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray,
     image = np.ascontiguousarray(image, dtype=np.uint8)
     spec = oiio.ImageSpec(image.shape[1], image.shape[0], image.shape[2], oiio.UINT8)
     spec.attribute("png:compressionLevel", PNG_COMPRESSION)
+    spec.attribute("png:filter", PNG_FILTER_NONE)
     # PNG text chunks hold strings only: OpenImageIO drops numeric attributes there.
     _set_attributes(spec, {key: value if isinstance(value, str) else f"{value:g}"
                            for key, value in (metadata or {}).items()})

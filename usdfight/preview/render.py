@@ -7,8 +7,10 @@ pixels back, so a 640x360 frame costs a few milliseconds of numpy plus one llvmp
 
 Head-less nodes render through VTK's EGL window: when no ``DISPLAY``/``WAYLAND_DISPLAY`` is set
 this module selects ``vtkEGLRenderWindow`` before VTK is imported (the libraries a farm node
-needs are listed in the README: Debian ``libegl1 libegl-mesa0 libgl1-mesa-dri``). MSAA is off
-(it costs a factor four on llvmpipe); FXAA smooths edges instead.
+needs are listed in the README: Debian ``libegl1 libegl-mesa0 libgl1-mesa-dri``). On llvmpipe
+(Mesa's CPU rasteriser) every fragment costs, so: MSAA is off (a factor four), FXAA is optional
+(``anti_aliasing=True`` doubles the render time), two lights replace VTK's five-light kit, and
+the floor is drawn unlit.
 """
 
 from __future__ import annotations
@@ -55,12 +57,19 @@ _FLASH_MIX = 0.35
 """Largest share of the flash colour mixed into a struck fighter (keeps its team hue)."""
 _LABEL_LIFT_M = 0.55
 """Headroom the automatic camera keeps above each head for the three-line label, metres."""
-_FLOOR_COLOUR = (0.50, 0.50, 0.48)
+_KEY_LIGHT_DIRECTION = (0.45, 1.0, 0.6)
+"""Where the key light shines from (any length): high, front left of the default view."""
+_FLOOR_COLOUR = (0.46, 0.46, 0.44)
+"""The floor is drawn unlit (a flat floor under directional lights is one colour anyway)."""
 _GRID_COLOUR = (0.38, 0.38, 0.37)
 _BACKGROUND_BOTTOM = (0.16, 0.17, 0.20)
 _BACKGROUND_TOP = (0.36, 0.40, 0.46)
-_SHADOW_SPACING_M = 0.1
-"""Vertex spacing of the floor patch that carries the blob shadows, metres."""
+_SHADOW_SPACING_M = 0.05
+"""Texel size of the floor texture that carries the blob shadows, metres."""
+_FLOOR_BEYOND_M = 20.0
+"""How far the plain floor and its grid reach beyond the shadow texture, metres."""
+_SHADOW_MAX_TEXELS = 1024
+"""Largest shadow texture side, texels (a wide crowd gets coarser texels)."""
 _SHADOW_MARGIN_M = 2.0
 """How far the shadow-carrying floor reaches beyond the fighters' range, metres."""
 _SHADOW_DARKNESS = 0.6
@@ -125,7 +134,7 @@ class FrameRenderer:
 
     def __init__(self, shot: PreviewShot, size: tuple[int, int] = (640, 360),
                  camera: PreviewCamera | None = None, overlay: bool = True,
-                 off_screen: bool = True, anti_aliasing: bool = True,
+                 off_screen: bool = True, anti_aliasing: bool = False,
                  segments: int = 12, rings: int = 3) -> None:
         """``size`` is (width, height) pixels; ``camera`` defaults to the shot's, else automatic."""
         if not shot.fighters:
@@ -144,7 +153,8 @@ class FrameRenderer:
         self.annotations = annotate(shot)
         self._template = capsule_template(segments, rings)
         self._plotter = pv.Plotter(off_screen=off_screen, window_size=(self.width, self.height),
-                                   lighting="light_kit")
+                                   lighting="none")
+        self._add_lights()
         self._plotter.ren_win.SetMultiSamples(0)
         self._plotter.set_background(_BACKGROUND_BOTTOM, top=_BACKGROUND_TOP)
         if anti_aliasing:
@@ -174,29 +184,51 @@ class FrameRenderer:
 
     # --- scene building ------------------------------------------------------------------
 
+    def _add_lights(self) -> None:
+        """A key light from above and a weak camera headlight: two lights, not VTK's five-light
+        kit, because llvmpipe shades every fragment once per light."""
+        key = pv.Light(light_type="scene light", intensity=0.85)
+        key.positional = False
+        key.position = _KEY_LIGHT_DIRECTION
+        key.focal_point = (0.0, 0.0, 0.0)
+        self._plotter.add_light(key)
+        self._plotter.add_light(pv.Light(light_type="headlight", intensity=0.4))
+
     def _add_floor(self, all_points: np.ndarray) -> None:
-        """A fine vertex-coloured floor under the fight (it carries the shadows), a plain
-        plane beyond it, and a one-metre grid of lines on top."""
+        """A textured quad under the fight (its texture carries the shadows), a plain plane
+        beyond it, and a one-metre grid of lines on top. A texture rather than a fine
+        vertex-coloured mesh: two triangles cost llvmpipe far less than thousands."""
         floor_xz = all_points[..., [0, 2]].reshape(-1, 2)
         low = np.floor(floor_xz.min(axis=0) - _SHADOW_MARGIN_M)
         high = np.ceil(floor_xz.max(axis=0) + _SHADOW_MARGIN_M)
-        xs = np.arange(low[0], high[0] + 1e-9, _SHADOW_SPACING_M)
-        zs = np.arange(low[1], high[1] + 1e-9, _SHADOW_SPACING_M)
-        grid = pv.StructuredGrid(*np.meshgrid(xs, np.zeros(1), zs, indexing="ij"))
-        # The surface keeps the structured grid's point order: x fastest, then z.
-        self._shadow_floor = grid.extract_surface(algorithm=None)
-        self._shadow_xs, self._shadow_zs = xs, zs
+        texels = np.minimum(np.ceil((high - low) / _SHADOW_SPACING_M).astype(int),
+                            _SHADOW_MAX_TEXELS)
+        # Texel centres, x fastest then z (the image's point order).
+        self._shadow_xs = low[0] + (np.arange(texels[0]) + 0.5) * (high[0] - low[0]) / texels[0]
+        self._shadow_zs = low[1] + (np.arange(texels[1]) + 0.5) * (high[1] - low[1]) / texels[1]
         self._floor_rgb = np.tile(np.round(np.array(_FLOOR_COLOUR) * 255.0),
-                                  (self._shadow_floor.n_points, 1))
-        self._shadow_floor.point_data["rgb"] = self._floor_rgb.astype(np.uint8)
-        self._plotter.add_mesh(self._shadow_floor, scalars="rgb", rgb=True, ambient=0.35,
-                               diffuse=0.7, specular=0.0, show_scalar_bar=False)
-        centre = (low + high) / 2.0
-        outer = pv.Plane(center=(centre[0], -0.002, centre[1]), direction=(0.0, 1.0, 0.0),
-                         i_size=high[0] - low[0] + 40.0, j_size=high[1] - low[1] + 40.0)
-        self._plotter.add_mesh(outer, color=_FLOOR_COLOUR, ambient=0.35, diffuse=0.7,
-                               specular=0.0)
-        line_low, line_high = low - 20.0, high + 20.0
+                                  (texels[0] * texels[1], 1))
+        image = pv.ImageData(dimensions=(int(texels[0]), int(texels[1]), 1))
+        image.point_data["rgb"] = self._floor_rgb.astype(np.uint8)
+        texture = pv.Texture(image)
+        texture.interpolate = True
+        self._shadow_image = pv.wrap(texture.GetInput())
+        quad = pv.PolyData(np.array([(low[0], 0.0, low[1]), (high[0], 0.0, low[1]),
+                                     (high[0], 0.0, high[1]), (low[0], 0.0, high[1])]),
+                           faces=np.array([4, 0, 1, 2, 3]))
+        quad.active_texture_coordinates = np.array([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0),
+                                                    (0.0, 1.0)])
+        self._plotter.add_mesh(quad, texture=texture, lighting=False)
+        line_low, line_high = low - _FLOOR_BEYOND_M, high + _FLOOR_BEYOND_M
+        # The plain floor is a frame of four quads around the textured one (no overdraw).
+        xs = (line_low[0], low[0], high[0], line_high[0])
+        zs = (line_low[1], low[1], high[1], line_high[1])
+        corners = np.array([(x, 0.0, z) for z in zs for x in xs])
+        cells = [(0, 0, 3, 1), (0, 2, 3, 3), (0, 1, 1, 2), (2, 1, 3, 2)]  # x0, z0, x1, z1
+        faces = np.array([[4, z0 * 4 + x0, z0 * 4 + x1, z1 * 4 + x1, z1 * 4 + x0]
+                          for x0, z0, x1, z1 in cells]).ravel()
+        self._plotter.add_mesh(pv.PolyData(corners, faces=faces), color=_FLOOR_COLOUR,
+                               lighting=False)
         height = 0.003
         segments = [((x, height, line_low[1]), (x, height, line_high[1]))
                     for x in np.arange(line_low[0], line_high[0] + 0.5)]
@@ -311,8 +343,8 @@ class FrameRenderer:
             falloff = np.clip(1.0 - (dz[:, None] ** 2 + dx[None, :] ** 2), 0.0, 1.0) ** 2
             light[k0:k1, i0:i1] *= 1.0 - strength * falloff
         rgb = self._floor_rgb * light.reshape(-1, 1)
-        self._shadow_floor.point_data["rgb"][:] = rgb.astype(np.uint8)
-        self._shadow_floor.Modified()
+        self._shadow_image.point_data["rgb"][:] = rgb.astype(np.uint8)
+        self._shadow_image.Modified()
 
     def _pose_bursts(self, frame: int) -> None:
         bursts = self.annotations.bursts[frame]
