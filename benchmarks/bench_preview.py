@@ -27,10 +27,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from usdfight.preview.dailies import PreviewOptions, render_preview  # noqa: E402
-from usdfight.preview.render import FrameRenderer  # noqa: E402
-from usdfight.preview.shot import PreviewFighter, PreviewShot  # noqa: E402
-from usdfight.records import Event  # noqa: E402
+from usdfight.preview.dailies import PreviewOptions, render_preview
+from usdfight.preview.render import FrameRenderer
+from usdfight.preview.shot import PreviewFighter, PreviewShot
+from usdfight.records import Event
 
 SIZE = (640, 360)
 CMU_TAKE = REPO.parent / "shared" / "mocap" / "cmu_14_01_boxing_subject14.bvh"
