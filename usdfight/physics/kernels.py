@@ -83,9 +83,33 @@ def _hold_apex(x, inv_mass, group, height):
 
 
 @njit(cache=True)
+def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
+    """Where ankle and ball are both pinned, slide the ankle horizontally to the foot's length.
+
+    Their heights follow the plan, so their pinned floor distance alone would stretch or
+    squash the foot bone as the heel rises.
+    """
+    for g in range(leg_ankle.shape[0]):
+        a = leg_ankle[g]
+        b = leg_ball[g]
+        if a == b or not (pinned[a] and pinned[b]):
+            continue
+        dx = x[a, 0] - x[b, 0]
+        dz = x[a, 2] - x[b, 2]
+        dy = x[a, 1] - x[b, 1]
+        flat = math.sqrt(dx * dx + dz * dz)
+        wanted = foot_length[g] * foot_length[g] - dy * dy
+        if flat < 1e-9 or wanted <= 0.0:
+            continue
+        scale = math.sqrt(wanted) / flat
+        x[a, 0] = x[b, 0] + dx * scale
+        x[a, 2] = x[b, 2] + dz * scale
+
+
+@njit(cache=True)
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
            seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
-           iterations):
+           leg_ankle, leg_ball, foot_length, iterations):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
 
     Pinned particles sit over their ``anchor`` ``(P, 3)`` (x, z) at their planned height
@@ -103,6 +127,7 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             x[p, 0] = anchor[p, 0]
             x[p, 1] = plan[p, 1]
             x[p, 2] = anchor[p, 2]
+    _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length)
     a0 = np.empty(3)
     a1 = np.empty(3)
     b0 = np.empty(3)
@@ -191,6 +216,7 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 x[p, 0] = anchor[p, 0]
                 x[p, 1] = plan[p, 1]
                 x[p, 2] = anchor[p, 2]
+        _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length)
 
 
 @njit(cache=True)
@@ -280,12 +306,13 @@ def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_
 def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
                seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
-               impulse_frame, impulse, dt, iterations, margin):
+               impulse_frame, impulse, dt, iterations, margin, max_error_speed):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
     ``impulse_frame`` ``(F,)`` the row of ``impulse`` ``(H, P, 3)`` (m/s) applied at each
-    frame or -1. A particle pinned (``pinned`` ``(F, P)``) keeps the floor position (x, z) it
+    frame or -1; the PD velocity of a particle's error is held under ``max_error_speed`` m/s
+    (a hit's velocity change comes on top). A particle pinned (``pinned`` ``(F, P)``) keeps the floor position (x, z) it
     had after the first frame of its pin, at its planned height. See
     :func:`_reach_pinned_feet` for the legs and :func:`_relax` for the rest.
     """
@@ -299,17 +326,27 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
     anchor = np.zeros((count, 3))
     starting = np.zeros(count, dtype=np.bool_)
     held = np.zeros(count, dtype=np.bool_)
+    velocity = np.empty(3)
     for k in range(frames):
         for p in range(count):
             f = fighter_of_particle[p]
-            for c in range(3):
-                if k > 0:
-                    velocity = (error[p, c] - error_prev[p, c]) / dt
+            if k > 0:
+                speed = 0.0
+                for c in range(3):
+                    velocity[c] = (error[p, c] - error_prev[p, c]) / dt
+                    velocity[c] = (velocity[c] - stiff[k, f] * error[p, c]) * damp[k, f]
+                    speed += velocity[c] * velocity[c]
+                # A joint held back (a foot blocked by a leg) returns no faster than this,
+                # rather than snapping back when it comes free.
+                speed = math.sqrt(speed)
+                scale = max_error_speed / speed if speed > max_error_speed else 1.0
+                for c in range(3):
+                    velocity[c] *= scale
                     if impulse_frame[k] >= 0:
-                        velocity += impulse[impulse_frame[k], p, c]
-                    velocity = (velocity - stiff[k, f] * error[p, c]) * damp[k, f]
+                        velocity[c] += impulse[impulse_frame[k], p, c] * damp[k, f]
                     error_prev[p, c] = error[p, c]
-                    error[p, c] += dt * velocity
+                    error[p, c] += dt * velocity[c]
+            for c in range(3):
                 x[p, c] = plan[k, p, c] + error[p, c]
         # A joint planted this frame is still free while this frame relaxes, so it lands
         # clear of the opponent; it is then held where it landed.
@@ -322,7 +359,8 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                         chosen)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
                seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
-               anchor, apex, apex_height, iterations)
+               anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
+               iterations)
         for p in range(count):
             if starting[p]:
                 anchor[p, 0] = x[p, 0]

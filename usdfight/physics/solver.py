@@ -70,6 +70,9 @@ class PhysicsParams:
     """PD natural frequency of the struck fighter just after a hit, Hz (loose: it reels)."""
     reaction_time: float = 0.3
     """Seconds over which the struck fighter's tracking stiffens back to the plan."""
+    max_return_speed: float = 3.0
+    """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
+    blocked by the opponent's leg) glides back to the plan instead of snapping."""
     broadphase_m: float = 2.5
     """Fighters whose hips are further apart than this are not checked for contact, metres."""
 
@@ -399,4 +402,4 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
         *_legs(system), LEG_REACH_SHARE, system.apex,
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
-        int(params.iterations), float(params.collision_margin_m))
+        int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed))
