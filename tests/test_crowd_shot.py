@@ -44,22 +44,35 @@ def crowd_shot(tmp_path_factory):
                                      regroup_interval=1.0, depth=1, seed=9)
 
 
+@pytest.fixture(scope="module")
+def reference(crowd_shot, tmp_path_factory):
+    """The files of an uninterrupted one-worker solve of the crowd shot."""
+    return _solve(crowd_shot, tmp_path_factory.mktemp("reference") / "brawl_solved.usda",
+                  "--workers", "1")
+
+
+def _beside(tmp_path, name: str):
+    """An output path as deep below the temporary root as the reference's (the result
+    layer holds the shot's path relative to it, so the bytes compare only at equal depth)."""
+    return tmp_path.parent / f"{tmp_path.name}_{name}" / "brawl_solved.usda"
+
+
 def _solve(shot, out, *extra) -> dict[str, bytes]:
     code = cli.main(["solve", str(shot), "-o", str(out), "--quiet", "--no-physics", *extra])
     assert code == 0
     return {p.name: p.read_bytes() for p in sorted(out.parent.iterdir()) if p.is_file()}
 
 
-def test_one_worker_two_workers_and_dask_write_the_same_bytes(crowd_shot, tmp_path):
-    one = _solve(crowd_shot, tmp_path / "one" / "brawl_solved.usda", "--workers", "1")
-    two = _solve(crowd_shot, tmp_path / "two" / "brawl_solved.usda", "--workers", "2")
+def test_one_worker_two_workers_and_dask_write_the_same_bytes(crowd_shot, reference, tmp_path):
+    one = reference
+    two = _solve(crowd_shot, _beside(tmp_path, "two"), "--workers", "2")
     assert len([name for name in one if name.startswith("fighter_")]) == 6
     assert one == two
-    assert not (tmp_path / "one" / "brawl_solved.work").exists()
+    assert not _beside(tmp_path, "two").with_suffix(".work").exists()
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
-        on_dask = _solve(crowd_shot, tmp_path / "dask" / "brawl_solved.usda",
+        on_dask = _solve(crowd_shot, _beside(tmp_path, "dask"),
                          "--scheduler", cluster.scheduler_address)
     assert on_dask == one
 
@@ -77,9 +90,8 @@ def test_json_progress_prints_one_line_per_window(crowd_shot, tmp_path, capsys):
 _SCRIPT = "import sys; from usdfight.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def test_a_solve_killed_with_sigkill_resumes_to_the_same_bytes(crowd_shot, tmp_path):
-    reference = _solve(crowd_shot, tmp_path / "ref" / "brawl_solved.usda", "--workers", "1")
-    out = tmp_path / "killed" / "brawl_solved.usda"
+def test_a_solve_killed_with_sigkill_resumes_to_the_same_bytes(crowd_shot, reference, tmp_path):
+    out = _beside(tmp_path, "killed")
     argv = [sys.executable, "-c", _SCRIPT, "solve", str(crowd_shot), "-o", str(out),
             "--quiet", "--no-physics", "--workers", "1", "--json-progress"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -94,10 +106,10 @@ def test_a_solve_killed_with_sigkill_resumes_to_the_same_bytes(crowd_shot, tmp_p
     assert resumed == reference
 
 
-def test_farm_tasks_assemble_to_the_same_bytes_as_a_local_solve(crowd_shot, tmp_path):
-    local = _solve(crowd_shot, tmp_path / "local" / "brawl_solved.usda", "--workers", "1")
+def test_farm_tasks_assemble_to_the_same_bytes_as_a_local_solve(crowd_shot, reference,
+                                                                tmp_path):
     tasks_json = tmp_path / "plans" / "tasks.json"
-    result = tmp_path / "farm" / "brawl_solved.usda"  # as deep as the local one
+    result = _beside(tmp_path, "farm")
     assert cli.main(["plan-tasks", str(crowd_shot), "-o", str(tasks_json), "--result",
                      str(result), "--shards", "2", "--no-physics", "--quiet"]) == 0
     document = json.loads(tasks_json.read_text())
@@ -105,7 +117,7 @@ def test_farm_tasks_assemble_to_the_same_bytes_as_a_local_solve(crowd_shot, tmp_
         assert task["command"][0] == "usdfight"
         assert cli.main([*task["command"][1:], "--quiet"]) == 0
     farm = {p.name: p.read_bytes() for p in sorted(result.parent.iterdir()) if p.is_file()}
-    assert farm == local
+    assert farm == reference
     assert (result.parent / "brawl_solved.work" / "w0001.s01.npz").exists()
 
 

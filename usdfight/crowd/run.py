@@ -7,7 +7,8 @@ crowd options, is solved in planning windows with fight groups (:mod:`usdfight.c
 a bout of two to four fighters without them is one game tree (``usdfight.plan.solve_bout``),
 as in the paper's experiments. The work folder of ``-o out/shot_solved.usda`` is
 ``out/shot_solved.work``: it holds the completed windows while a solve runs (so ``--resume``
-can continue after a crash) and is removed when the result is written. This module works on
+can continue after a crash, even one while the result is being written) and is removed
+once the result is written (:func:`finished`). This module works on
 the records of a read shot (``usdfight.usd.shot.ShotSetup``) and never imports ``pxr``.
 """
 
@@ -90,7 +91,16 @@ def solve_for_cli(args: argparse.Namespace, setup, out: str | Path, say: Callabl
     return solve_crowd(setup.fighters, setup.libraries, settings, work_dir=work,
                        workers=workers, scheduler=scheduler,
                        resume=bool(getattr(args, "resume", False)), progress=report,
-                       solver=solver, salt=salt_of(setup))
+                       solver=solver, salt=salt_of(setup), keep_work=True)
+
+
+def finished(args: argparse.Namespace, setup, out: str | Path) -> None:
+    """After ``usdfight solve`` wrote its result: remove the crowd work folder (kept until
+    then, so a solve killed while writing still resumes)."""
+    import shutil
+
+    if crowd_requested(args, setup) and not getattr(args, "task", None):
+        shutil.rmtree(work_folder_for(out), ignore_errors=True)
 
 
 def plan_for_cli(setup, shot: str, output: str, shards: int, solve_options: list[str]) -> dict:
