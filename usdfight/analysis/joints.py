@@ -164,3 +164,12 @@ def read_joint_map(path: str) -> dict[str, str]:
         role, joint = re.split(r"[=:]", line, maxsplit=1)
         out[role.strip()] = joint.strip()
     return out
+
+
+def upper_body(skeleton: Skeleton, joints: JointMap) -> list[int]:
+    """Indices of the joints outside both legs (the hips, spine, head and arms)."""
+    legs = {joints.left_hip, joints.right_hip}
+    for j, parent in enumerate(skeleton.parents):
+        if parent in legs:
+            legs.add(j)
+    return [j for j in range(skeleton.joint_count) if j not in legs]

@@ -14,7 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment
-from usdfight.analysis.joints import detect_joints
+from usdfight.analysis.joints import detect_joints, upper_body
 from usdfight.errors import BadInput
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Clip
@@ -70,6 +70,8 @@ def build_library(clips: list[Clip], name: str, performer: str,
                            f"{clips[0].fps} fps; resample the takes to one frame rate")
     fps = float(clips[0].fps)
     joints = detect_joints(skeleton, joint_overrides)
+    # Footwork moves the legs between punches; the guard is judged on the upper body.
+    upper = upper_body(skeleton, joints)
     say = progress or (lambda step, share: None)
 
     raw: list[tuple[int, int, int, classify.Classification]] = []
@@ -84,7 +86,8 @@ def build_library(clips: list[Clip], name: str, performer: str,
         heading = bodyframe.smooth_headings(bodyframe.headings(gpos, joints), fps)
         stand = float(np.percentile(gpos[:, joints.head, 1], 90))
         cut = segment.segment_take(gpos, fps, contact, joints.hips, leg,
-                                   bodyframe.local_poses(gpos, joints.hips, heading), stand)
+                                   bodyframe.local_poses(gpos, joints.hips, heading)[:, upper],
+                                   stand)
         head_up = quat_apply(grot[:, joints.head], np.array([0.0, 1.0, 0.0]))
         features = classify.take_features(gpos, heading, cut.energy, fps, joints, head_up,
                                           skeleton.names)

@@ -11,11 +11,12 @@ of the acceleration of the joints is large", because the body is then mid-action
    mid-action. The threshold is relative to the take, so a calm and a frantic performer
    both cut where they are calmest. Frames whose pose (body frame) is far from the
    performer's guard (the median calm double-support pose of the take) are not cut either:
-   a held block or a crouch is calm but mid-action. "Far" is beyond the take's median
+   a held block or a crouch is calm but mid-action (poses of the upper body: footwork
+   between punches moves the legs, not the guard). "Far" is beyond the take's median
    distance of calm double-support poses from the guard, or :data:`GUARD_RMS_PER_HEIGHT`
    standing heights, whichever is larger. Each remaining stretch of double support is a
    candidate cut at its centre. Between the punches of a combination the body passes right
-   through its guard (within :data:`GUARD_SNAP` of the near distance) with the arms still
+   through its guard (within :data:`GUARD_SNAP_PER_HEIGHT`) with the arms still
    braking; there the energy limit is :data:`COMBINATION_VETO` instead.
 3. **Support cuts** (running): where the take goes :data:`RUN_GAP_SECONDS` or more without
    any double support while the hips travel (:data:`RUN_SPEED_PER_LEG`), the centre of each single-support phase (one foot down) in that
@@ -47,8 +48,9 @@ VETO_PER_MEDIAN = 0.6
 """Double-support frames are not cut where the energy exceeds this times the take median."""
 GUARD_RMS_PER_HEIGHT = 0.01
 """Poses within this RMS distance of the guard (in standing heights) are always near it."""
-GUARD_SNAP = 0.5
-"""Poses within this share of the near-guard distance are right in the guard."""
+GUARD_SNAP_PER_HEIGHT = 0.008
+"""Upper-body poses within this RMS distance of the guard (standing heights) are right in
+the guard."""
 COMBINATION_VETO = 3.0
 """Right in the guard, double support is cut up to this times the take's median energy."""
 RUN_GAP_SECONDS = 0.6
@@ -56,6 +58,11 @@ RUN_GAP_SECONDS = 0.6
 RUN_SPEED_PER_LEG = 1.5 / 0.9
 """... when the hips travel at least this fast on average over the stretch, leg lengths per
 second (1.5 m/s for a 0.9 m leg), so a boxer bouncing on the spot is not a runner."""
+HOLD_PER_MINIMUM = 3.0
+"""Inside a cuttable stretch, the hold is where the energy is within this factor of the
+stretch's minimum (plus :data:`HOLD_MARGIN` take medians); the cut is at its centre."""
+HOLD_MARGIN = 0.05
+"""Energy margin of the hold above the stretch's minimum, take medians."""
 MIN_ACTION_SECONDS = 0.35
 """Shortest action and smallest spacing of cuts, seconds."""
 MIN_RUN_ACTION_SECONDS = 0.25
@@ -125,8 +132,9 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
     """Cut a take into actions: positions ``(F, J, 3)`` metres, ``contacts`` ``(F, 2)`` bool.
 
     ``hips`` is the hips joint index and ``leg_m`` the leg length in metres (for the running
-    test); ``poses`` ``(F, J, 3)`` the body-frame poses and ``stand_height`` metres (for the
-    guard test, skipped when ``poses`` is ``None``).
+    test); ``poses`` ``(F, K, 3)`` the body-frame poses of the joints the guard is judged on
+    (the upper body) and ``stand_height`` metres (for the guard test, skipped when ``poses``
+    is ``None``).
     """
     frame_count = gpos.shape[0]
     energy = motion_energy(gpos, fps)
@@ -145,10 +153,15 @@ def segment_take(gpos: np.ndarray, fps: float, contacts: np.ndarray, hips: int =
         distance, limit = guard_distance(poses, cuttable, stand_height)
         # Combinations: between two punches the body passes back through its guard with the
         # arms still braking, so a pose right in the guard is cut at a higher energy.
-        in_guard = double & (distance <= GUARD_SNAP * limit) & (calm <= COMBINATION_VETO)
+        in_guard = double & (distance <= GUARD_SNAP_PER_HEIGHT * stand_height) & \
+            (calm <= COMBINATION_VETO)
         cuttable = (cuttable & (distance <= limit)) | in_guard
     for first, last in runs(cuttable):
-        candidates[(first + last) // 2] = "doubleSupport"
+        # The stillest part of the stretch (the hold), not the settling end of an action.
+        stretch = calm[first:last + 1]
+        hold = stretch <= HOLD_PER_MINIMUM * float(stretch.min()) + HOLD_MARGIN
+        hold_first, hold_last = max(runs(hold), key=lambda r: (r[1] - r[0], -r[0]))
+        candidates[first + (hold_first + hold_last) // 2] = "doubleSupport"
     run_gap = round(RUN_GAP_SECONDS * fps)
     hips_speed = np.zeros(frame_count)
     if frame_count > 1:
