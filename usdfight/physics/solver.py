@@ -1,30 +1,38 @@
 """Contact physics over solved motions: Verlet particles tracking the plan (paper section 6).
 
-Each fighter's joints are particles (Jakobsen 2001, "Advanced character physics"); joints at
-zero distance from their parent (CMU clavicles) share the parent's particle. Bones are
-distance constraints, and the children of one joint are held rigid among themselves (the
-hips, spine and thighs form a rigid piece), relaxed by a few Jacobi iterations a frame.
+Each fighter's joints are particles (Jakobsen 2001, "Advanced character physics") with masses
+from their capsules' volumes; joints at zero distance from their parent (CMU clavicles)
+share the parent's particle. Bones are distance constraints, the children of one joint are
+held rigid among themselves (the hips, spine and thighs form a rigid piece, whose apex may
+not pop through its children's plane), relaxed by ``iterations`` Gauss-Seidel passes a
+frame (:mod:`.kernels`, compiled with numba).
 
 Every particle is pulled toward its planned (kinematic) position by PD control (Zordan and
 Hodgins 2002), written in the particle's error from the plan ``e = x - x_plan``: the plan's
 own acceleration is fed forward, so a fighter nobody touches follows its plan exactly (the
 captured motion already holds it up against gravity), and the gains are physical
-(``kp = omega^2``, ``kd = 2 zeta omega`` with ``omega = 2 pi f``), stepped implicitly, so any
-frame rate gives the same response and none is unstable. Per frame, in order:
+(``kp = omega^2``, ``kd = 2 zeta omega`` with ``omega = 2 pi f``, defaults 4 Hz and
+critical damping), stepped implicitly, so any frame rate gives the same response and none
+is unstable; an error shrinks no faster than ``max_return_speed``. Per frame, in order:
 
 1. PD step of the error (and, on a hit frame, the impulse as a velocity change);
-2. ``iterations`` times: bone and rigidity constraints, pushing apart the capsules of
-   different fighters that overlap (the repulsion, as position projection), the ground
-   plane (no joint below the floor or its planned height), and the supporting feet pinned
-   to the floor (the ball of the foot held where it was when the contact phase began, the
-   ankle at its planned offset from it, so the foot is rigid and a heel may still lift; an
-   opponent's foot may shove a pinned foot, which then slides).
+2. a fighter whose hip is out of reach of its pinned foot moves toward it (as foot-skate
+   cleanup moves the root);
+3. ``iterations`` times: bone and rigidity constraints, pushing apart the capsules of
+   different fighters that overlap (the repulsion, as position projection weighted by the
+   particles' masses), the ground plane (no joint below the floor or its planned height),
+   and the supporting feet pinned: the ball of the foot (toe joint) over the whole contact
+   phase, the ankle while the foot is flat; each pinned joint keeps the floor position it
+   landed on (its first contact frame is still free, so it lands clear of the opponent),
+   at its planned height. Nothing moves a pinned joint but the other fighter's pinned
+   foot: two planted feet pressed together slide apart.
 
 A landed hit (a ``hit`` Event) gives the struck capsule's joints ``hit_velocity_gain`` times
 the striking effector's velocity, and the whole struck body ``hit_body_share`` of it (the
 rigid-body response); the struck fighter's tracking then stiffens from ``hit_frequency_hz``
 back to ``tracking_frequency_hz`` over ``reaction_time`` seconds, so it blends into its
 planned (reaction) motion. Positions go back to joint rotations with :mod:`.retarget`.
+Everything runs over all fighters at once, in a fixed order: same input, same bytes.
 """
 
 from __future__ import annotations
@@ -55,26 +63,25 @@ class PhysicsParams:
     """Gains and settings of :func:`simulate` (physical units, independent of frame rate)."""
 
     tracking_frequency_hz: float = 4.0
-    """Natural frequency of the PD pull toward the plan, Hz (an error halves in ~50 ms)."""
+    """Natural frequency of the PD pull toward the plan, Hz (an error halves in ~70 ms)."""
     damping_ratio: float = 1.0
     """PD damping ratio (1 is critical: back to the plan without overshoot)."""
     iterations: int = 16
-    """Constraint relaxation passes per frame."""
+    """Gauss-Seidel constraint passes per frame."""
     collision_margin_m: float = 0.03
     """Capsule pairs closer than this (surface to surface, metres) are checked every pass."""
-    hit_velocity_gain: float = 0.25
-    """Velocity given to the struck capsule's joints per unit effector velocity."""
+    hit_velocity_gain: float = 0.5
+    """Velocity given to the struck capsule's joints per unit effector velocity (0.5: a
+    perfectly inelastic blow between a fist and a segment of about the same effective mass)."""
     hit_body_share: float = 0.05
     """Velocity given to the whole struck body per unit effector velocity."""
-    hit_frequency_hz: float = 1.0
-    """PD natural frequency of the struck fighter just after a hit, Hz (loose: it reels)."""
+    hit_frequency_hz: float = 3.0
+    """PD natural frequency of the struck fighter just after a hit, Hz (looser: it reels)."""
     reaction_time: float = 0.3
     """Seconds over which the struck fighter's tracking stiffens back to the plan."""
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
-    broadphase_m: float = 2.5
-    """Fighters whose hips are further apart than this are not checked for contact, metres."""
 
 
 @dataclass(frozen=True, eq=False)
