@@ -125,3 +125,14 @@ def test_a_task_of_a_missing_plan_is_a_clear_error(crowd_shot, tmp_path, capsys)
     out = tmp_path / "none" / "brawl_solved.usda"
     assert cli.main(["solve", str(crowd_shot), "-o", str(out), "--task", "w0000s00"]) == 2
     assert "run usdfight plan-tasks first" in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(crowd_shot, tmp_path, capsys):
+    dask = pytest.importorskip("dask")
+    pytest.importorskip("distributed")
+    out = tmp_path / "nowhere" / "brawl_solved.usda"
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert cli.main(["solve", str(crowd_shot), "-o", str(out), "--quiet",
+                         "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "no Dask scheduler answers there" in capsys.readouterr().err
+    assert not out.exists()

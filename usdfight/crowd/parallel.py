@@ -30,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from usdfight import records
 from usdfight.crowd.pieces import GroupPiece, GroupTask, Solver, solve_group
-from usdfight.errors import BadUsage, MissingExtra
+from usdfight.errors import BadInput, BadUsage, MissingExtra
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +103,13 @@ class TaskRunner:
             if not self.scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
                 raise BadUsage(f"--scheduler {self.scheduler}: expected an address such as "
                                "tcp://host:8786")
-            self._client = Client(self.scheduler, set_as_default=False)
+            try:
+                # the connect timeout is Dask's own setting (distributed.comm.timeouts.connect)
+                self._client = Client(self.scheduler, set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise BadInput(f"--scheduler {self.scheduler}: no Dask scheduler answers there "
+                               f"({type(exc).__name__}); start one ('dask scheduler', or "
+                               "dask-jobqueue on a farm) or fix the address") from exc
             self._libraries_future = self._client.scatter(self.libraries, broadcast=True)
         elif self.workers > 1:
             # forkserver, not fork: the parent may hold pxr's worker threads; the server

@@ -22,6 +22,7 @@ from usdfight import records
 from usdfight.crowd.grouping import MAX_GROUP_SIZE
 from usdfight.crowd.solve import CrowdSettings, WindowProgress, solve_crowd
 from usdfight.crowd.tasks import assemble_tasks, plan_tasks, run_task, work_folder_for
+from usdfight.errors import BadInput
 
 CROWD_OPTIONS = ("workers", "scheduler", "task", "resume", "json_progress")
 """``usdfight solve`` options that ask for the crowd solver."""
@@ -37,9 +38,17 @@ def crowd_requested(args: argparse.Namespace, setup) -> bool:
 def settings_from_setup(setup) -> CrowdSettings:
     """Crowd settings from a read shot (the FightShot's grouping radius and regroup interval)."""
     shot = setup.settings or {}
+    where = setup.shot_prim or setup.path
+    radius = float(shot.get("grouping_radius", 4.0))
+    interval = float(shot.get("regroup_interval", 2.0))
+    if not radius > 0:
+        raise BadInput(f"{where}: fight:groupingRadius is {radius:g}; give a positive distance "
+                       "in metres (4 is typical)")
+    if not interval * setup.fps >= 2:
+        raise BadInput(f"{where}: fight:regroupInterval is {interval:g} s, under two frames; "
+                       "give a few seconds (2 is typical)")
     return CrowdSettings(frame_count=setup.frame_count, fps=setup.fps, seed=setup.seed,
-                         grouping_radius=float(shot.get("grouping_radius", 4.0)),
-                         regroup_interval=float(shot.get("regroup_interval", 2.0)))
+                         grouping_radius=radius, regroup_interval=interval)
 
 
 def salt_of(setup) -> str:
