@@ -12,7 +12,7 @@ from usdfight.errors import BadUsage, MissingExtra
 from usdfight.preview.camera import auto_camera, project
 from usdfight.preview.dailies import PreviewOptions, parse_size, render_preview, select_frames
 from usdfight.preview.images import read_image, write_exr
-from usdfight.preview.render import FrameRenderer, team_colours
+from usdfight.preview.render import TEAM_PALETTE, FrameRenderer, team_colours
 
 SIZE = (320, 180)
 
@@ -191,3 +191,17 @@ def test_size_parses_width_by_height():
     assert parse_size("1280x720") == (1280, 720)
     with pytest.raises(BadUsage, match="WIDTHxHEIGHT"):
         parse_size("wide")
+
+
+def test_teams_named_for_a_colour_get_that_colour_and_others_the_rest():
+    colours = team_colours(["Blue", "wolves", "red", "bears"])
+    assert colours["Blue"] == TEAM_PALETTE[1] and colours["red"] == TEAM_PALETTE[0]
+    assert colours["wolves"] == TEAM_PALETTE[2] and colours["bears"] == TEAM_PALETTE[3]
+    assert len(set(colours.values())) == 4
+
+
+def test_overlay_shows_the_action_label_rather_than_its_name():
+    shot = humanoid_shot(12)
+    shot.fighters[0].action_labels = {"jab": "straight"}  # the event names action "jab"
+    with FrameRenderer(shot, SIZE) as renderer:
+        assert renderer.annotations.actions[0][5] == "straight"

@@ -117,3 +117,9 @@ def test_show_without_a_display_is_a_one_line_usage_error(solved, tmp_path, caps
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "--show needs a display" in err and len(err.splitlines()) == 1
+
+
+def test_event_times_are_plain_floats(solved):
+    from usdfight.usd.solved import read_solved
+
+    assert all(type(event.time) is float for event in read_solved(solved).events)

@@ -76,9 +76,32 @@ _SHADOW_DARKNESS = 0.6
 """Share of the light a shadow's centre takes away from the floor."""
 
 
+TEAM_COLOUR_NAMES = ("red", "blue", "gold", "green", "purple", "cyan", "orange", "magenta")
+"""The name of each :data:`TEAM_PALETTE` colour; a team so named (any case) gets it."""
+_COLOUR_SYNONYMS = {"yellow": "gold", "violet": "purple", "pink": "magenta", "teal": "cyan"}
+
+
 def team_colours(teams: list[str]) -> dict[str, tuple[float, float, float]]:
-    """Colour of each team, in order of first appearance, cycling :data:`TEAM_PALETTE`."""
-    return {team: TEAM_PALETTE[i % len(TEAM_PALETTE)] for i, team in enumerate(teams)}
+    """Colour of each team: its own when the team is named for a palette colour (``Red``,
+    ``blue``, ``yellow``), else the next unused one of :data:`TEAM_PALETTE` in order of first
+    appearance (cycling once every colour is taken).
+
+    >>> team_colours(["blue", "red", "wolves"])["blue"] == TEAM_PALETTE[1]
+    True
+    """
+    colours: dict[str, tuple[float, float, float]] = {}
+    taken: set[int] = set()
+    for team in teams:
+        name = _COLOUR_SYNONYMS.get(team.lower(), team.lower())
+        if name in TEAM_COLOUR_NAMES:
+            index = TEAM_COLOUR_NAMES.index(name)
+            colours[team] = TEAM_PALETTE[index]
+            taken.add(index)
+    free = [i for i in range(len(TEAM_PALETTE)) if i not in taken] or list(range(len(TEAM_PALETTE)))
+    others = [team for team in teams if team not in colours]
+    for k, team in enumerate(others):
+        colours[team] = TEAM_PALETTE[free[k % len(free)]]
+    return {team: colours[team] for team in teams}
 
 
 @dataclass(frozen=True)
@@ -86,7 +109,8 @@ class FrameAnnotations:
     """What the overlay and the flashes show per frame, computed from the events up front."""
 
     actions: list[list[str]]
-    """``[fighter][frame]`` name of the last action the fighter launched ("" before any)."""
+    """``[fighter][frame]`` label (else name) of the last action the fighter launched ("" before
+    any)."""
     damage_taken: np.ndarray
     """``(fighters, F)`` damage received so far."""
     flash: np.ndarray
@@ -107,7 +131,9 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
     for event in sorted(shot.events, key=lambda e: e.time):
         first = int(np.searchsorted(seconds, event.time - 1e-9))
         if event.kind == "launch" and event.actor in index:
-            launch_frames[index[event.actor]].append((first, event.action))
+            actor = index[event.actor]
+            label = shot.fighters[actor].action_labels.get(event.action, event.action)
+            launch_frames[actor].append((first, label))
         if event.kind in ("hit", "knockdown") and first < frames:
             age = seconds[first:] - event.time
             weight = np.clip(1.0 - age / FLASH_SECONDS, 0.0, 1.0)

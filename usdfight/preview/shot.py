@@ -35,6 +35,10 @@ class PreviewFighter:
     first joint, 1 at the second; the physics body model runs heads and fists past their
     joints); ``None`` means ``(0, 1)``, joint to joint."""
 
+    action_labels: dict[str, str] = field(default_factory=dict)
+    """Label of each action name the fighter may launch (``a0042`` -> ``jab``), for the overlay;
+    names missing here are shown as they are."""
+
     def __post_init__(self) -> None:
         self.gpos = np.asarray(self.gpos, dtype=float)
         self.capsule_joints = np.asarray(self.capsule_joints, dtype=np.int64).reshape(-1, 2)

@@ -106,7 +106,23 @@ def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, prim: Usd.Prim,
     pairs, along, radii = fighter_capsules(skeleton, joints)
     team = str(attribute_value(prim, "fight:team", "") or "")
     head = joints.head if joints is not None else -1
-    return PreviewFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along)
+    return PreviewFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along,
+                          _action_labels(stage, prim))
+
+
+def _action_labels(stage: Usd.Stage, prim: Usd.Prim) -> dict[str, str]:
+    """``fight:label`` of every FightAction in the fighter's library and reaction library."""
+    labels: dict[str, str] = {}
+    for relationship in ("fight:reactionLibrary", "fight:library"):  # own library wins
+        for target in relationship_targets(prim, relationship):
+            library = stage.GetPrimAtPath(target)
+            if not library:
+                continue
+            for action in Usd.PrimRange(library):
+                if action.GetTypeName() == "FightAction":
+                    labels[action.GetName()] = str(attribute_value(action, "fight:label",
+                                                                   action.GetName()))
+    return labels
 
 
 def _bound_skeleton(prim: Usd.Prim) -> Usd.Prim | None:
@@ -164,7 +180,7 @@ def _read_events(stage: Usd.Stage, first_time_code: float, time_codes_per_second
                                                            (0, 0, 0)), dtype=float),
                                   up_axis, metres_per_unit)
         events.append(Event(
-            time=(time_code - first_time_code) / time_codes_per_second, kind=kind,
+            time=float((time_code - first_time_code) / time_codes_per_second), kind=kind,
             actor=str(actors[0]) if actors else "", target=str(targets[0]) if targets else "",
             action=str(attribute_value(prim, "fight:action", "")),
             damage=float(attribute_value(prim, "fight:damage", 0.0)),
