@@ -240,3 +240,30 @@ def test_an_outnumbered_fighter_walks_in_as_reinforcement_instead_of_idling():
     assert crowd["groups_per_window"] == [1] * crowd["windows"]
     floor = {m.fighter: m.lpos[-1, 0, [0, 2]] for m in result.motions}
     assert np.hypot(*(floor["/Shot/blue1"] - floor["/Shot/red0"])) < 1.6
+
+
+def test_fighters_nobody_can_take_idle_on_the_spot_and_join_when_a_place_frees():
+    style = records.Style("s")
+    fighters = [records.Fighter("/Shot/blue0", "/Libraries/tiny", style, "blue", (0.0, 0.0), 0.0)]
+    fighters += [records.Fighter(f"/Shot/red{i}", "/Libraries/tiny", style, "red",
+                                 (float(i - 2), 1.5 + 0.1 * i), np.pi) for i in range(5)]
+    settings = CrowdSettings(frame_count=61, fps=30.0, seed=1, regroup_interval=1.0)
+    result = solve_crowd(fighters, {"/Libraries/tiny": tiny_library()}, settings,
+                         solver=walk_in_solver)
+    # One group of four (blue0 and three reds); the two farthest reds idle in place.
+    assert result.stats["crowd"]["groups_per_window"] == [1, 1]
+    idle = [m for m in result.motions if m.fighter in ("/Shot/red0", "/Shot/red4")]
+    for motion in idle:
+        drift = np.linalg.norm(motion.lpos[:, 0, [0, 2]] - motion.lpos[0, 0, [0, 2]], axis=-1)
+        assert drift.max() < 1e-9 and motion.launches == []
+    assert result.stats["crowd"]["longest_idle_with_free_opponent_s"] == 0.0
+
+
+def test_a_work_folder_of_another_input_is_not_resumed(tmp_path):
+    work = tmp_path / "work"
+    _solve(work_dir=work, keep_work=True)
+    other = CrowdSettings(frame_count=121, fps=30.0, seed=6, regroup_interval=1.0)
+    windows = []
+    solve_crowd(brawl(), {"/Libraries/tiny": tiny_library()}, other, solver=walk_in_solver,
+                work_dir=work, resume=True, progress=lambda p: windows.append(p.resumed))
+    assert windows == [False] * 4
