@@ -36,16 +36,20 @@ def _mean(rows: list[dict], key: str) -> float:
     return float(np.nanmean([row[key] for row in rows]))
 
 
-@pytest.mark.parametrize("performer", ["energetic", "tired"])
-def test_boxing_performers_are_cut_and_labelled_like_their_answer_sheets(sample_scores, performer):
+@pytest.mark.parametrize(("performer", "f1"), [("energetic", 0.90), ("tired", 0.85)])
+def test_boxing_performers_are_cut_and_labelled_like_their_answer_sheets(sample_scores, performer,
+                                                                         f1):
+    # Measured (benchmarks/bench_ingest.py, seeds 1-3): energetic F1 0.93, kind 0.96, label
+    # 0.85, height+direction 0.86; tired F1 0.87, kind 0.93, label 0.81, height+direction 0.85.
     rows = sample_scores[performer]
-    assert _mean(rows, "boundary_f1") >= 0.85
-    assert _mean(rows, "kind") >= 0.88
+    assert _mean(rows, "boundary_f1") >= f1
+    assert _mean(rows, "kind") >= 0.90
     assert _mean(rows, "label") >= 0.80
-    assert _mean(rows, "height_direction") >= 0.78
+    assert _mean(rows, "height_direction") >= 0.80
 
 
 def test_runner_is_cut_stride_by_stride_and_labelled_as_running(sample_scores):
+    # Measured: 2.0 actions a second, kind 0.88, label 0.76.
     rows = sample_scores["runner"]
     assert all(1.5 <= row["actions_per_second"] <= 3.0 for row in rows)
     assert _mean(rows, "kind") >= 0.85
@@ -89,3 +93,14 @@ def test_cmu_warm_up_is_mostly_not_attacks(cmu_libraries):
     _, _, library, _ = cmu_libraries["14_06"]
     kinds = Counter(a.kind for a in library.actions)
     assert kinds["attack"] <= 0.10 * len(library.actions)
+
+
+def test_any_frame_rate_is_cut_as_well_as_sixty():
+    scores = {}
+    for fps in (60.0, 30.0, 24.0):
+        clip, segments = synth.generate_take("energetic", 30.0, 4, fps=fps)
+        library, _ = build_library([clip], "rate", "energetic")
+        scores[fps] = score(library, segments, clip.fps, clip.frame_count)
+    for fps in (30.0, 24.0):
+        assert scores[fps]["boundary_f1"] >= scores[60.0]["boundary_f1"] - 0.08
+        assert scores[fps]["kind"] >= scores[60.0]["kind"] - 0.08

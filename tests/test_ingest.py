@@ -237,3 +237,28 @@ def test_ingest_runs_as_a_subprocess_with_a_summary_table(take_bvh, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "largest strongly connected component" in result.stdout
     assert "attack" in result.stdout and "%" in result.stderr
+
+
+def test_several_takes_go_into_one_library(take_bvh, tmp_path):
+    from usdfight.motion.bvh import read_bvh
+
+    second = tmp_path / "second.bvh"
+    clip, _ = synth.generate_take("energetic", 12.0, 9)
+    write_bvh(second, clip)
+    out = tmp_path / "two.usdc"
+    assert main(["ingest", str(take_bvh), str(second), "--performer", "p", "-o", str(out),
+                 "--quiet"]) == 0
+    library = _read(out)
+    assert len(library.takes) == 2
+    assert {a.take for a in library.actions} == {0, 1}
+    assert library.takes[1].frame_count == read_bvh(second).frame_count
+    assert all(a.end < library.takes[a.take].frame_count for a in library.actions)
+
+
+def test_sample_library_regenerates_byte_for_byte():
+    script = Path(__file__).resolve().parents[1] / "stages" / "libraries" / "regenerate.py"
+    result = subprocess.run([sys.executable, str(script), "--check", "tired"],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0, (
+        "stages/libraries/tired.usdc is stale: run python stages/libraries/regenerate.py "
+        f"({result.stderr.strip()})")

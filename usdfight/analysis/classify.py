@@ -72,7 +72,7 @@ RUN_SPEED_PER_LEG = 1.6
 """Mean hips speed of a run, leg lengths per second."""
 IDLE_ENERGY = 0.15
 """Mean motion energy below this share of the take median is idle (hands down) or guard."""
-UNKNOWN_CONFIDENCE = 0.2
+UNKNOWN_CONFIDENCE = 0.4
 """Segments whose kind decision has a smaller confidence are labelled unknown."""
 
 
@@ -165,7 +165,21 @@ def _height_class(y: float, stand: float) -> str:
 
 def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
                      start: int, end: int, energy_median: float) -> Classification:
-    """Kind, label and figures of frames ``start`` to ``end`` (inclusive) of a take."""
+    """Kind, label and figures of frames ``start`` to ``end`` (inclusive) of a take.
+
+    A decision whose confidence is below :data:`UNKNOWN_CONFIDENCE` comes back as kind and
+    label ``unknown`` (keeping its root displacement, turn and confidence) rather than a guess.
+    """
+    decided = _decide(features, skeleton, joints, start, end, energy_median)
+    if decided.confidence < UNKNOWN_CONFIDENCE:
+        return Classification("unknown", "unknown", root_delta=decided.root_delta,
+                              turn=decided.turn, confidence=decided.confidence)
+    return decided
+
+
+def _decide(features: TakeFeatures, skeleton: Skeleton, joints: JointMap, start: int, end: int,
+            energy_median: float) -> Classification:
+    """The classifier's best decision for one segment, with its confidence."""
     fps = features.fps
     gpos = features.gpos[start:end + 1]
     origin = gpos[0, joints.hips]
@@ -303,7 +317,7 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
                 label = "uppercut" if up > lateral else "hook"
                 arrive = "upwards" if label == "uppercut" else (
                     "right" if direction[0] < 0 else "left")
-                margin = 0.0
+                margin = -0.15  # a guess between two labels: below the unknown line
             rng = "short" if label in ("hook", "uppercut") else "long"
         else:
             if lateral > forward:
