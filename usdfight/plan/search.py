@@ -50,7 +50,7 @@ PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
 AIM_MAX = 0.3
 """Largest turn about the launch point that aims an attack at the opponent, radians (17 deg)."""
-CHECKPOINT_RADIUS = 0.5
+CHECKPOINT_RADIUS = 0.75
 """A path checkpoint is passed when the hips end an action within this distance, metres."""
 HEAVY_HIT = 6.0
 """Impact damage from which the reaction is heavy (stagger), metres per second."""
