@@ -262,3 +262,15 @@ def test_sample_library_regenerates_byte_for_byte():
     assert result.returncode == 0, (
         "stages/libraries/tired.usdc is stale: run python stages/libraries/regenerate.py "
         f"({result.stderr.strip()})")
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation Wrotation"),
+    ("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 4 Zrotation Yrotation Xrotation"),
+])
+def test_unknown_rotation_order_or_channel_count_names_the_line(take_bvh, tmp_path, capsys, old,
+                                                                new):
+    broken = tmp_path / "channels.bvh"
+    broken.write_text(take_bvh.read_text().replace(old, new, 1))
+    err = _fails_cleanly(["ingest", str(broken), "--performer", "p"], tmp_path / "f.usdc", capsys)
+    assert "channels.bvh:" in err
