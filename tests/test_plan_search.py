@@ -162,3 +162,14 @@ def test_simultaneous_ends_let_the_root_choose_first(context):
                    Avatar(0.0, 1.0, np.pi, 0, -0.5, 0.0, target=0)), ((), ()))
     assert next_chooser(context, state, 0) == 0
     assert next_chooser(context, state, 1) == 1
+
+
+def test_critical_tree_counts_the_knuth_moore_minimal_leaves():
+    # max( min(3, 5), min(2, 9) ) = 3: prove min(3, 5) exactly (2 leaves) and min(2, 9) <= 3
+    # (1 leaf).
+    tree = (True, [(False, [3.0, 5.0], 3.0), (False, [2.0, 9.0], 2.0)], 3.0)
+    assert critical_leaves(tree) == 3
+    # A perfectly ordered uniform tree of branching b and depth 2 needs 2b - 1 leaves.
+    b = 4
+    children = [(False, [float(10 - i)] + [20.0] * (b - 1), float(10 - i)) for i in range(b)]
+    assert critical_leaves((True, children, 10.0)) == 2 * b - 1
