@@ -116,3 +116,16 @@ def test_the_submission_scripts_do_not_need_the_farm_packages():
         top_level = [line for line in text.splitlines() if line.startswith(("import ", "from "))]
         assert not any("opencue" in line or "Deadline" in line for line in top_level)
     json.dumps(_example("opencue_submit").window_layers({"tasks": []}))
+
+
+def test_a_local_resume_finishes_a_half_done_farm_solve(tmp_path):
+    document = _plan(tmp_path, shards=2)
+    for task in document["tasks"][:2]:  # window 0 only
+        run_task(task["id"], brawl(), LIBRARIES, SETTINGS, document["work_dir"],
+                 solver=walk_in_solver)
+    resumed = []
+    finished = solve_crowd(brawl(), LIBRARIES, SETTINGS, solver=walk_in_solver,
+                           work_dir=document["work_dir"], resume=True,
+                           progress=lambda p: resumed.append(p.resumed))
+    assert resumed == [True, False, False, False]
+    _same(finished, solve_crowd(brawl(), LIBRARIES, SETTINGS, solver=walk_in_solver))

@@ -352,6 +352,7 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
         folder.start(fresh=not resume, extra={"windows": len(windows)})
     elif resume:
         raise BadInput("--resume needs a work folder (the solve's output folder)")
+    shards = int((folder.manifest() or {}).get("shards", 0)) if folder is not None else 0
     started = time.perf_counter()
     solved_windows = 0
     solved_seconds = 0.0
@@ -360,7 +361,8 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
     with TaskRunner(libraries, workers=workers, scheduler=scheduler, solver=solver) as runner:
         for window in windows:
             window_started = time.perf_counter()
-            pieces = folder.load_window(window.index) if (folder and resume) else None
+            # a farm run's shard files count too: a local --resume may finish a farm solve
+            pieces = folder.load_window(window.index, shards) if (folder and resume) else None
             resumed = pieces is not None
             if pieces is None:
                 grouping = group_window(fighters, state, settings)
