@@ -18,6 +18,18 @@ order of application does not change the result.
 A hit interrupts the struck avatar's action at the hit time and forces a reaction: its next
 node has a single edge. Depth is counted in plies (edges, forced ones included).
 
+Teams: any number of avatars share one tree, in at most two teams; nodes of the root's team
+maximise and the others minimise, so team scores are summed. Each avatar is scored against
+its nearest opponent at its node (a chaser against the runaway, the runaway against its
+nearest chaser). In a chase (some avatar cannot score by hitting) attacks are plain moves and
+a chaser's hand within :data:`CATCH_DISTANCE` of the runaway's torso axis catches it, which
+ends the chase.
+
+Hits are tested on the kinematic motion: an attack lands when its effector at the hit time
+is within :data:`BODY_RADIUS` of the opponent's hips-to-head axis, unless the opponent is in
+a defense that the counter matrix says counters it at that launch offset; the damage that
+still lands is scaled by ``1 - effectiveness`` (a block or dodge when it reaches zero).
+
 Edge value (paper Eq. 4): ``f_z = sum of J over the root's team - sum over the other team``
 where, for the edge's chooser, J is its full objective for the chosen action
 (:mod:`usdfight.plan.objective`) and damage terms are added for every avatar a hit resolved
