@@ -95,6 +95,8 @@ def measure(sources, gap: float, seconds: float, hit_every: float) -> list[tuple
     row("joint speed samples > source p99.9 (off hits)",
         sum((off > p999).sum() for p999, _, off, _ in limits),
         sum((on > p999).sum() for p999, _, _, on in limits), "as kinematic")
+    row("  of them where kinematic is under it (physics-made)", 0,
+        sum(((on > p999) & (off <= p999)).sum() for p999, _, off, on in limits), "0")
     row("joint speed p99.9 / source p99.9 (off hits)",
         max(np.percentile(off, 99.9) / p999 for p999, _, off, _ in limits),
         max(np.percentile(on, 99.9) / p999 for p999, _, _, on in limits), "<= 1")
