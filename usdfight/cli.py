@@ -329,6 +329,7 @@ def _run_ingest(args: argparse.Namespace) -> int:
     library, report = build_library(clips, name, args.performer, overrides,
                                     tuple(args.style_tag), progress,
                                     source=", ".join(args.takes))
+    _say(args, f"ingest: writing {output}")
     write_library(output, library, source_files=[] if args.no_source_files else list(args.takes))
     report["output"] = str(output)
     if args.json:

@@ -24,6 +24,8 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str, float], None]
 """``progress(step, share_done)`` callback, share in [0, 1]."""
+LONG_TAKE_SEGMENTS = 200
+"""Takes with at least this many segments report classification progress as it goes."""
 
 
 def _check_clip(clip: Clip) -> None:
@@ -78,7 +80,8 @@ def build_library(clips: list[Clip], name: str, performer: str,
     take_reports = []
     feature_sets = []
     for take_index, clip in enumerate(clips):
-        say(f"take {take_index + 1}/{len(clips)}: forward kinematics", take_index / len(clips))
+        say(f"take {take_index + 1}/{len(clips)}: forward kinematics",
+            0.9 * take_index / len(clips))
         grot, gpos = clip.global_transforms()
         gpos[..., 1] -= floor_level(gpos, joints.feet())
         contact = contacts.foot_contacts(gpos, fps, joints)
@@ -95,13 +98,20 @@ def build_library(clips: list[Clip], name: str, performer: str,
         median = float(np.median(cut.energy))
         segments = cut.segments()
         say(f"take {take_index + 1}/{len(clips)}: classifying {len(segments)} segments",
-            (take_index + 0.5) / len(clips))
-        for start, end in segments:
+            0.9 * (take_index + 0.5) / len(clips))
+        # Long takes (a few minutes) get a step of the progress bar every tenth of the way.
+        step = max(1, len(segments) // 10) if len(segments) >= LONG_TAKE_SEGMENTS else 0
+        for number, (start, end) in enumerate(segments):
             raw.append((take_index, start, end,
                         classify.classify_segment(features, skeleton, joints, start, end, median)))
+            if step and number % step == step - 1:
+                share = (take_index + 0.5 + 0.5 * (number + 1) / len(segments)) / len(clips)
+                say(f"take {take_index + 1}/{len(clips)}: classified {number + 1} of "
+                    f"{len(segments)} segments", 0.9 * share)
         take_reports.append({"take": clip.name, "frames": clip.frame_count,
                              "seconds": clip.duration, "segments": len(segments),
                              "cuts": cut.rule_counts(),
+                             "cut_frames": [(int(f), r) for f, r in zip(cut.cuts, cut.rules)],
                              "double_support_share": float(np.mean(np.all(contact, axis=1)))})
 
     say("clustering poses", 0.9)
