@@ -216,8 +216,14 @@ def _decide(features: TakeFeatures, skeleton: Skeleton, joints: JointMap, start:
                               **common)
     start_speed = float(np.mean(_speed(hips[: max(3, len(hips) // 4)], fps)))
     end_speed = float(np.mean(_speed(hips[-max(3, len(hips) // 4):], fps)))
-    if start_speed > RUN_SPEED_PER_LEG * leg and end_speed < 0.5 * start_speed:
-        return Classification("transition", "stop", confidence=0.7, **common)
+    run_speed = RUN_SPEED_PER_LEG * leg
+    if start_speed > 0.6 * run_speed and end_speed < 0.4 * start_speed:
+        return Classification("transition", "stop",
+                              confidence=_margin(start_speed, 0.6 * run_speed), **common)
+    if end_speed > 0.8 * run_speed and mean_hips_speed > 0.5 * run_speed:
+        # Setting off: slow at the start, running by the end.
+        return Classification("transition", "run",
+                              confidence=_margin(end_speed, 0.8 * run_speed), **common)
     evasion = _head_or_hands(features, joints, body, start, end, heading0)
     if evasion is not None:
         return Classification(**evasion, **common)
