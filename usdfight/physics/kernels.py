@@ -306,7 +306,7 @@ def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_
 def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
                seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
-               impulse_frame, impulse, dt, iterations, margin, max_error_speed):
+               impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -366,6 +366,10 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                 anchor[p, 0] = x[p, 0]
                 anchor[p, 2] = x[p, 2]
             for c in range(3):
+                if not held[p]:
+                    # Constraint pushes move a joint without flinging it (Verlet would
+                    # turn the whole push into velocity): contacts are inelastic.
+                    error_prev[p, c] += push_memory * (x[p, c] - plan[k, p, c] - error[p, c])
                 error[p, c] = x[p, c] - plan[k, p, c]
                 if k == 0:
                     error_prev[p, c] = error[p, c]

@@ -27,6 +27,9 @@ is unstable; an error shrinks no faster than ``max_return_speed``. Per frame, in
    at its planned height. Nothing moves a pinned joint but the other fighter's pinned
    foot: two planted feet pressed together slide apart.
 
+Verlet turns every constraint push into velocity; ``push_inelastic`` of it is taken back, so
+a guard knocked by a punch moves aside without being flung.
+
 A landed hit (a ``hit`` Event) gives the struck capsule's joints ``hit_velocity_gain`` times
 the striking effector's velocity, and the whole struck body ``hit_body_share`` of it (the
 rigid-body response); the struck fighter's tracking then stiffens from ``hit_frequency_hz``
@@ -79,6 +82,9 @@ class PhysicsParams:
     """PD natural frequency of the struck fighter just after a hit, Hz (looser: it reels)."""
     reaction_time: float = 0.3
     """Seconds over which the struck fighter's tracking stiffens back to the plan."""
+    push_inelastic: float = 0.5
+    """Share of a constraint push (contacts, bones) that does not become velocity (0 is
+    Jakobsen's Verlet, where all of it does; 1 moves joints without flinging them)."""
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
@@ -409,4 +415,5 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
         *_legs(system), LEG_REACH_SHARE, system.apex,
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
-        int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed))
+        int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
+        float(params.push_inelastic))
