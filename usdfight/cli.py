@@ -546,8 +546,9 @@ def _preview_progress(args: argparse.Namespace):
             print(f"\rpreview [{'#' * filled}{'.' * (width - filled)}] {done}/{total} frames",
                   end="" if done < total else "\n", file=sys.stderr, flush=True)
             return
-        while state["tenth"] < 10 and done * 10 >= (state["tenth"] + 1) * total:
-            state["tenth"] += 1
+        tenth = min(10, done * 10 // max(total, 1))
+        if tenth > state["tenth"]:
+            state["tenth"] = tenth
             print(f"preview: {done}/{total} frames", file=sys.stderr, flush=True)
 
     return report

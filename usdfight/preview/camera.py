@@ -72,7 +72,7 @@ def view_direction(points: np.ndarray, elevation_deg: float) -> np.ndarray:
 
 
 def auto_camera(points: np.ndarray, fps: float, aspect: float, fov_deg: float = 35.0,
-                elevation_deg: float = 15.0, margin_m: float = 0.3, min_distance_m: float = 3.0,
+                elevation_deg: float = 15.0, margin_m: float = 0.15, min_distance_m: float = 3.0,
                 smoothing_s: float = 0.5) -> PreviewCamera:
     """A camera per frame framing every point of ``points`` ``(F, N, 3)`` (metres, Y up).
 

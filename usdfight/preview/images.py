@@ -125,6 +125,9 @@ def contact_sheet(tiles: list[tuple[np.ndarray, str]], target: str | os.PathLike
             oiio.ImageBufAlgo.render_text(sheet, x + tile_width - extent.width - 8,
                                           y + tile_height - 8, caption, 16, "",
                                           (1.0, 1.0, 0.6))
+    # One file, meant to be mailed or committed: squeeze it (PNG level 9, JPEG quality 85).
+    sheet.specmod().attribute("png:compressionLevel", 9)
+    sheet.specmod().attribute("compression", "jpeg:85")
     target = Path(target)
     with atomic_path(target) as temp:
         if not sheet.write(str(temp)):

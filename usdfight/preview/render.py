@@ -55,7 +55,7 @@ FLASH_SECONDS = 0.25
 _FLASH_COLOUR = np.array([1.0, 0.97, 0.85])
 _FLASH_MIX = 0.35
 """Largest share of the flash colour mixed into a struck fighter (keeps its team hue)."""
-_LABEL_LIFT_M = 0.55
+_LABEL_LIFT_M = 0.45
 """Headroom the automatic camera keeps above each head for the three-line label, metres."""
 _KEY_LIGHT_DIRECTION = (0.45, 1.0, 0.6)
 """Where the key light shines from (any length): high, front left of the default view."""
