@@ -82,7 +82,7 @@ def test_usd_take_ingests_like_its_bvh(take_bvh, tmp_path):
     assert [x.label for x in a.actions] == [x.label for x in b.actions]
 
 
-def test_stronger_layer_relabels_and_adds_counter_rows_by_label(library_usdc, tmp_path):
+def test_stronger_layer_relabels_removes_and_adds_counter_rows_by_label(library_usdc, tmp_path):
     from usdfight.analysis.counters import CounterTable
 
     base = _read(library_usdc)
@@ -105,6 +105,12 @@ over "{base.name}"
     }}
     over "Counters"
     {{
+        over "{base.counters[0].name}" (
+            active = false
+        )
+        {{
+        }}
+
         def FightCounter "expertUppercut"
         {{
             uniform token[] fight:attackLabels = ["uppercut"]
@@ -117,6 +123,7 @@ over "{base.name}"
 }}
 """)
     composed = _read(override)
+    assert base.counters[0].name not in {c.name for c in composed.counters}
     relabelled = next(a for a in composed.actions if a.name == attack.name)
     assert relabelled.label == "uppercut"
     expert = next(c for c in composed.counters if c.name == "expertUppercut")
