@@ -205,3 +205,9 @@ def test_overlay_shows_the_action_label_rather_than_its_name():
     shot.fighters[0].action_labels = {"jab": "straight"}  # the event names action "jab"
     with FrameRenderer(shot, SIZE) as renderer:
         assert renderer.annotations.actions[0][5] == "straight"
+
+
+def test_same_shot_renders_to_identical_bytes(shot, tmp_path):
+    first = render_preview(shot, PreviewOptions(tmp_path / "a", frames=(1008, 1010), size=SIZE))
+    second = render_preview(shot, PreviewOptions(tmp_path / "b", frames=(1008, 1010), size=SIZE))
+    assert [p.read_bytes() for p in first.frames] == [p.read_bytes() for p in second.frames]
