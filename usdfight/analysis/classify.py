@@ -38,6 +38,8 @@ STRIKE_SPEED_PER_ARM = 3.0 / 0.6
 """Smallest peak hand speed relative to the hips for a punch, arm lengths per second."""
 STRIKE_EXTENSION = 0.72
 """Smallest shoulder-to-hand distance at impact for a straight punch, in arm lengths."""
+HOOK_MAX_EXTENSION = 0.82
+"""A punch sweeping sideways with the arm short of this extension (arm lengths) is a hook."""
 UPPERCUT_DIP = 0.04
 """Hand dip before rising into the target that marks an uppercut, in standing heights."""
 BENT_STRIKE_EXTENSION = 0.45
@@ -309,10 +311,13 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
             dip = float(rel_y[0] - rel_y[lowest]) / stand
             rise = float(rel_y[-1] - rel_y[lowest]) / stand
             scoops = dip > UPPERCUT_DIP and rise > 0.5 * UPPERCUT_DIP and hit - lowest >= 2
+            # Sideways share of the horizontal travel: a hook to the body drops as it sweeps.
+            sideways = lateral / max(float(np.hypot(direction[0], direction[2])), 1e-6)
             if scoops or (up > 0.4 and up >= lateral):
                 label, arrive = "uppercut", "upwards"
                 margin = max(rise / UPPERCUT_DIP - 0.5, up - 0.4)
-            elif lateral > 0.55 or (bent and lateral >= 0.3):
+            elif lateral > 0.55 or (bent and lateral >= 0.3) or (
+                    sideways > 0.45 and reach_ext < HOOK_MAX_EXTENSION):
                 label, margin = "hook", lateral - 0.3
                 arrive = "right" if direction[0] < 0 else "left"
             elif not bent:
