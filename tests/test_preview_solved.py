@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import REPO
 from test_preview_data import FIRST_TIME_CODE, FPS, fighter_specs, humanoid, write_solved_stage
 
 from usdfight import cli
@@ -123,3 +124,34 @@ def test_event_times_are_plain_floats(solved):
     from usdfight.usd.solved import read_solved
 
     assert all(type(event.time) is float for event in read_solved(solved).events)
+
+
+def test_show_plays_the_shot_once_in_a_window_on_a_virtual_display(tmp_path):
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb (a virtual X display) is not installed")
+    read, write = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "800x600x24"],
+                              pass_fds=(write,), stderr=subprocess.DEVNULL)
+    os.close(write)
+    try:
+        display = os.read(read, 16).decode().strip()
+        # A fresh process: VTK picks its window type when first imported.
+        script = ("import sys; sys.path.insert(0, 'tests');"
+                  "from test_preview_data import humanoid_shot;"
+                  "from usdfight.preview.viewer import show;"
+                  "print(show(humanoid_shot(12), (320, 180), loop=False))")
+        env = dict(os.environ, DISPLAY=f":{display}")
+        env.pop("VTK_DEFAULT_OPENGL_WINDOW", None)
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                              text=True, timeout=60, cwd=str(REPO), check=False)
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+        os.close(read)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "12"

@@ -29,15 +29,20 @@ def require_display() -> None:
                        "run it on a workstation, or drop --show to render frames off-screen")
 
 
-def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720)) -> None:
-    """Open the interactive window on ``shot`` and return when it is closed."""
+def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720), loop: bool = True) -> int:
+    """Open the interactive window on ``shot``; returns the number of frames played.
+
+    With ``loop`` playback wraps around until the window is closed; without it the window
+    closes itself after playing the shot once (a quick look, or a smoke test on a virtual
+    display).
+    """
     require_display()
     from usdfight.preview.render import FrameRenderer
 
     renderer = FrameRenderer(shot, size, off_screen=False)
     plotter = renderer.plotter
     last = shot.frame_count - 1
-    state = {"frame": 0, "playing": True, "follow": True}
+    state = {"frame": 0, "playing": True, "follow": True, "played": 0}
 
     def go_to(value: float) -> None:
         state["frame"] = round(min(max(value, 0), last))
@@ -46,6 +51,7 @@ def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720)) -> None:
 
     slider = plotter.add_slider_widget(go_to, rng=(0, last), value=0, fmt="%.0f",
                                        title="frame   [space] play/pause   [c] camera",
+                                       pointa=(0.3, 0.08), pointb=(0.95, 0.08),
                                        interaction_event="always")
 
     def toggle_play() -> None:
@@ -56,10 +62,15 @@ def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720)) -> None:
         go_to(state["frame"])
 
     def tick(_step: int) -> None:
-        if state["playing"]:
-            frame = (state["frame"] + 1) % (last + 1)
-            slider.GetRepresentation().SetValue(frame)
-            go_to(frame)
+        if not state["playing"]:
+            return
+        if not loop and state["frame"] == last:
+            plotter.close()
+            return
+        frame = (state["frame"] + 1) % (last + 1)
+        slider.GetRepresentation().SetValue(frame)
+        go_to(frame)
+        state["played"] += 1
 
     plotter.add_key_event("space", toggle_play)
     plotter.add_key_event("c", toggle_camera)
@@ -70,3 +81,4 @@ def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720)) -> None:
         plotter.show(title=f"usdfight preview: {shot.name}")
     finally:
         renderer.close()
+    return state["played"] + 1
