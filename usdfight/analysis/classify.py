@@ -50,6 +50,8 @@ KICK_HEIGHT = 0.30
 """Smallest foot height at impact for a kick, in standing heights."""
 HIGH_HEIGHT = 0.75
 """Impacts at or above this share of the standing height arrive high."""
+HIGH_KICK_HEIGHT = 0.9
+"""Kicks (their ankle at impact, below the striking instep) arrive high from this share up."""
 LOW_HEIGHT = 0.45
 """Impacts below this share of the standing height arrive low."""
 DUCK_DROP = 0.11
@@ -160,9 +162,11 @@ def _speed(points: np.ndarray, fps: float) -> np.ndarray:
     return np.linalg.norm(np.gradient(points, axis=0), axis=-1) * fps
 
 
-def _height_class(y: float, stand: float) -> str:
+def _height_class(y: float, stand: float, kick: bool = False) -> str:
+    """``high``, ``middle`` or ``low`` for an impact ``y`` metres up on a ``stand`` m performer."""
     ratio = y / stand
-    return "high" if ratio >= HIGH_HEIGHT else "low" if ratio < LOW_HEIGHT else "middle"
+    high = HIGH_KICK_HEIGHT if kick else HIGH_HEIGHT
+    return "high" if ratio >= high else "low" if ratio < LOW_HEIGHT else "middle"
 
 
 def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
@@ -279,6 +283,11 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         top = window_start + int(np.argmax(window))
         reach_ext = float(extension[top])
         hit = window_start + int(np.flatnonzero(window >= 0.95 * reach_ext)[0])
+        if limb == "foot":
+            # The standing leg is straightest before the kick: a kick lands where the foot
+            # is highest.
+            hit = window_start + int(np.argmax(body[window_start:window_end, effector, 1]))
+            reach_ext = float(extension[hit])
         if limb == "hand" and reach_ext < BENT_STRIKE_EXTENSION:
             continue
         point = body[hit, effector]
@@ -340,7 +349,8 @@ def _best_attack(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
         world_speed = _speed(features.gpos[:, effector][start:start + len(body)], fps)
         confidence = float(np.clip(min(_margin(score, 1.0) + 0.25, 0.5 + margin), 0.0, 1.0))
         best_score = score
-        best = {"kind": "attack", "label": label, "height": _height_class(float(point[1]), stand),
+        best = {"kind": "attack", "label": label,
+                "height": _height_class(float(point[1]), stand, limb == "foot"),
                     "direction": arrive, "range": rng, "effector": skeleton.names[effector],
                     "hit_frame": int(hit), "reach_m": float(np.hypot(point[0], point[2])),
                     "impact_speed": float(world_speed[hit]), "confidence": confidence}
