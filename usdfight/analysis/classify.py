@@ -70,7 +70,7 @@ BLOCK_HOLD = 0.3
 """A hand held out at least this long blocks rather than parries, seconds."""
 STEP_DISTANCE = 0.12
 """Hips travel for a step, in leg lengths."""
-TURN_ANGLE = np.radians(35.0)
+TURN_ANGLE = np.radians(20.0)
 """Heading change for a turn, radians."""
 RUN_SPEED_PER_LEG = 1.6
 """Mean hips speed of a run, leg lengths per second."""
@@ -230,13 +230,14 @@ def _decide(features: TakeFeatures, skeleton: Skeleton, joints: JointMap, start:
         # Setting off: slow at the start, running by the end.
         return Classification("transition", "run",
                               confidence=_margin(end_speed, 0.8 * run_speed), **common)
+    # Turning swings the head about the hips too: a turn is judged before evasions.
+    if abs(turn) >= TURN_ANGLE and abs(turn) * leg > hips_travel:
+        return Classification("transition", "turnLeft" if turn > 0 else "turnRight",
+                              confidence=_margin(abs(turn), TURN_ANGLE), **common)
     evasion = _head_or_hands(features, joints, body, start, end, heading0)
     if evasion is not None:
         return Classification(**evasion, **common)
 
-    if abs(turn) >= TURN_ANGLE and abs(turn) * leg > hips_travel:
-        return Classification("transition", "turnLeft" if turn > 0 else "turnRight",
-                              confidence=_margin(abs(turn), TURN_ANGLE), **common)
     if hips_travel >= STEP_DISTANCE * leg:
         dx, dz = root_delta[0], root_delta[2]
         label = ("stepForward" if dz > 0 else "stepBack") if abs(dz) >= abs(dx) else \
