@@ -211,3 +211,20 @@ def test_same_shot_renders_to_identical_bytes(shot, tmp_path):
     first = render_preview(shot, PreviewOptions(tmp_path / "a", frames=(1008, 1010), size=SIZE))
     second = render_preview(shot, PreviewOptions(tmp_path / "b", frames=(1008, 1010), size=SIZE))
     assert [p.read_bytes() for p in first.frames] == [p.read_bytes() for p in second.frames]
+
+
+def test_crowd_labels_show_only_around_hits(shot):
+    from dataclasses import replace
+
+    from usdfight.preview.render import CROWD_LABELS, annotate
+
+    assert annotate(shot).labelled.all()  # two fighters: always labelled
+    crowd = humanoid_shot(72)
+    base = crowd.fighters[0]
+    crowd.fighters = [replace(base, path=f"/World/F{i}") for i in range(CROWD_LABELS + 1)]
+    crowd.events = [replace(crowd.events[1], time=1.0, actor="/World/F0", target="/World/F1")]
+    labelled = annotate(crowd).labelled
+    hit_frame = 24  # 1.0 s at 24 fps
+    assert labelled[0, hit_frame] and labelled[1, hit_frame]
+    assert not labelled[2].any()
+    assert not labelled[0, 0] and not labelled[1, 71]

@@ -117,6 +117,15 @@ class FrameAnnotations:
     """``(fighters, F)`` flash weight in [0, 1] of a fighter struck recently."""
     bursts: list[list[tuple[np.ndarray, float]]]
     """``[frame]`` impact points ``(3,)`` (metres) and their flash weight."""
+    labelled: np.ndarray
+    """``(fighters, F)`` bool, whether a fighter's label is drawn: always for up to
+    :data:`CROWD_LABELS` fighters; in bigger crowds only around its hits, given or taken."""
+
+
+CROWD_LABELS = 6
+"""Up to this many fighters every one is labelled; beyond, labels come and go with hits."""
+_CROWD_LABEL_SECONDS = (0.3, 1.2)
+"""How long before and after a hit a crowd fighter's label shows, seconds."""
 
 
 def annotate(shot: PreviewShot) -> FrameAnnotations:
@@ -128,7 +137,15 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
     damage_taken = np.zeros((fighter_count, frames))
     flash = np.zeros((fighter_count, frames))
     bursts: list[list[tuple[np.ndarray, float]]] = [[] for _ in range(frames)]
+    crowd = fighter_count > CROWD_LABELS
+    labelled = np.full((fighter_count, frames), not crowd)
     for event in sorted(shot.events, key=lambda e: e.time):
+        if crowd and event.kind == "hit":
+            around = ((seconds >= event.time - _CROWD_LABEL_SECONDS[0])
+                      & (seconds <= event.time + _CROWD_LABEL_SECONDS[1]))
+            for path in (event.actor, event.target):
+                if path in index:
+                    labelled[index[path]] |= around
         first = int(np.searchsorted(seconds, event.time - 1e-9))
         if event.kind == "launch" and event.actor in index:
             actor = index[event.actor]
@@ -152,7 +169,7 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
         for (start, action), (stop, _) in zip(launches, launches[1:] + [(frames, "")]):
             labels[start:stop] = [action] * max(0, min(stop, frames) - start)
         actions.append(labels)
-    return FrameAnnotations(actions, damage_taken, flash, bursts)
+    return FrameAnnotations(actions, damage_taken, flash, bursts, labelled)
 
 
 class FrameRenderer:
@@ -391,7 +408,7 @@ class FrameRenderer:
         for i, fighter in enumerate(self.shot.fighters):
             pixel, depth = pixels[i:i + 1], depths[i:i + 1]
             label = self._labels[i]
-            if depth[0] <= 0:
+            if depth[0] <= 0 or not annotations.labelled[i, frame]:
                 label.SetVisibility(False)
                 continue
             label.SetVisibility(True)
