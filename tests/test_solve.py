@@ -174,8 +174,6 @@ def test_frames_and_seed_on_the_command_line_override_the_shot(tmp_path, librari
                      "--frames", "x:y"]) == 2
 
 
-@pytest.mark.xfail(reason="usd.library_io.read_library converts takes with the shot's units, "
-                          "not the library layer's (skel.authored_units fixes it)", strict=False)
 def test_a_z_up_centimetre_shot_at_24_fps_solves_fighters_of_full_size(tmp_path, libraries):
     shot = author_shot(tmp_path / "shot.usda", libraries, "Z", 0.01, 24.0, 1001.0, 1048.0)
     out = tmp_path / "out" / "shot_solved.usda"

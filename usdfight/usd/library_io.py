@@ -203,8 +203,6 @@ def read_library(stage: Usd.Stage, prim_path: str | None = None,
     usd_skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_targets[0]))
     tokens = [str(t) for t in usd_skeleton.GetJointsAttr().Get() or []]
     skeleton, rest_rot, rest_pos = skel._skeleton_from_prim(where, usd_skeleton, tokens)
-    up_axis = str(UsdGeom.GetStageUpAxis(stage))
-    metres_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
     fps = float(attribute_value(root, "fight:framesPerSecond", 60.0))
 
     animation_targets = relationship_targets(root, "fight:animations")
@@ -219,8 +217,10 @@ def read_library(stage: Usd.Stage, prim_path: str | None = None,
             times = skel._sample_times(animation)
             stage_lrot, stage_lpos = skel._animation_arrays(where, animation, tokens, rest_rot,
                                                             rest_pos, times)
-            lrot, lpos = skel.stage_to_core(stage_lrot, stage_lpos, skeleton.parents, up_axis,
-                                            metres_per_unit)
+            # A library referenced into a shot keeps the units of the layer that wrote it.
+            take_up_axis, take_metres_per_unit = skel.authored_units(animation.GetRotationsAttr())
+            lrot, lpos = skel.stage_to_core(stage_lrot, stage_lpos, skeleton.parents,
+                                            take_up_axis, take_metres_per_unit)
             takes.append(Clip(skeleton, quat_normalize(lrot), lpos, fps, str(target),
                               {"source": where, "animation": str(target)}))
         else:
