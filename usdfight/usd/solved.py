@@ -68,7 +68,9 @@ def read_solved(path: str | os.PathLike, camera: str | None = None,
         raise MalformedStage(f"{path}: no prim has FightAvatarAPI, so there is no fighter to "
                              "draw; give the solved shot (shot_solved.usda)")
     cache = UsdSkel.Cache()
-    fighters = [_read_fighter(path, stage, cache, prim, time_codes, up_axis, metres_per_unit)
+    memo: dict = {}  # bodies per skeleton and labels per library, shared by fighters
+    fighters = [_read_fighter(path, stage, cache, memo, prim, time_codes, up_axis,
+                              metres_per_unit)
                 for prim in fighter_prims]
     events = _read_events(stage, time_codes[0], time_codes_per_second, up_axis, metres_per_unit)
     preview_camera = None
@@ -79,7 +81,7 @@ def read_solved(path: str | os.PathLike, camera: str | None = None,
     return PreviewShot(name, time_codes, time_codes_per_second, fighters, events, preview_camera)
 
 
-def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, prim: Usd.Prim,
+def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, memo: dict, prim: Usd.Prim,
                   time_codes: np.ndarray, up_axis: str, metres_per_unit: float) -> PreviewFighter:
     """World joint positions ``(F, J, 3)`` (metres, Y up) and the capsule body of one fighter."""
     root = UsdSkel.Root(prim)
@@ -102,17 +104,26 @@ def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, prim: Usd.Prim,
         gpos[frame] = np.array(world, dtype=float).reshape(-1, 4, 4)[:, 3, :3]
     gpos = to_core_points(gpos, up_axis, metres_per_unit)
     skeleton = _core_skeleton(query, tokens, up_axis, metres_per_unit)
-    joints = _joint_map(skeleton, prim)
-    pairs, along, radii = fighter_capsules(skeleton, joints)
+    body_key = ("body", tuple(tokens), np.round(skeleton.offsets, 6).tobytes())
+    if body_key not in memo:
+        joints = _joint_map(skeleton, prim)
+        memo[body_key] = (joints, *fighter_capsules(skeleton, joints))
+    joints, pairs, along, radii = memo[body_key]
     team = str(attribute_value(prim, "fight:team", "") or "")
     head = joints.head if joints is not None else -1
     return PreviewFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along,
-                          _action_labels(stage, prim))
+                          _action_labels(stage, prim, memo))
 
 
-def _action_labels(stage: Usd.Stage, prim: Usd.Prim) -> dict[str, str]:
+def _action_labels(stage: Usd.Stage, prim: Usd.Prim, memo: dict) -> dict[str, str]:
     """``fight:label`` of every FightAction in the fighter's library and reaction library."""
+    libraries = tuple(str(target) for relationship in ("fight:reactionLibrary", "fight:library")
+                      for target in relationship_targets(prim, relationship))
+    key = ("labels", libraries)
+    if key in memo:
+        return memo[key]
     labels: dict[str, str] = {}
+    memo[key] = labels
     for relationship in ("fight:reactionLibrary", "fight:library"):  # own library wins
         for target in relationship_targets(prim, relationship):
             library = stage.GetPrimAtPath(target)
