@@ -258,9 +258,11 @@ def _simulate_physics(result, setup):
     """The planned bout made physical (paper section 6): contact physics over the motions."""
     import dataclasses
 
+    from usdfight.physics.bodies import fighter_bodies
     from usdfight.physics.solver import simulate
 
-    motions = simulate(result.motions, result.events, result.fps)
+    motions = simulate(result.motions, result.events, result.fps,
+                       bodies=fighter_bodies(result.motions, setup.fighters))
     return dataclasses.replace(result, motions=motions)
 
 
@@ -600,7 +602,43 @@ def _run_preview(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve, _add_plan_tasks, _add_assemble, _add_preview]  # the _add_<verb> functions, in the order --help lists them
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="BVH per fighter, or one flattened USD file",
+                       description="Export a solved shot for other tools: --bvh DIR writes "
+                                   "each fighter as DIR/<prim path>.bvh (centimetres, ZYX, "
+                                   "valid joint names; MotionBuilder, Blender, Maya); --flatten "
+                                   "FILE writes the composed result as one self-contained USD "
+                                   "file (no sublayers or references) for importers that "
+                                   "handle composition poorly. The solved shot is never "
+                                   "modified.")
+    p.add_argument("solved", metavar="SOLVED", help="the solved shot (shot_solved.usda)")
+    p.add_argument("--bvh", metavar="DIR", help="folder for one BVH file per fighter")
+    p.add_argument("--flatten", metavar="FILE", help="one flattened .usda/.usdc/.usd file")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(run=_run_export)
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    if not args.bvh and not args.flatten:
+        raise BadUsage("export: give --bvh DIR, --flatten FILE or both (see "
+                       "'usdfight export --help')")
+    from usdfight.usd.export import export_bvh, export_flattened
+
+    if args.flatten:
+        from pathlib import Path
+
+        if Path(args.flatten).suffix not in (".usda", ".usdc", ".usd"):
+            raise BadUsage(f"--flatten {args.flatten}: the flattened file must end in .usda, "
+                           ".usdc or .usd")
+    if args.bvh:
+        for written in export_bvh(args.solved, args.bvh):
+            _say(args, f"export: wrote {written}")
+    if args.flatten:
+        _say(args, f"export: wrote {export_flattened(args.solved, args.flatten)}")
+    return EXIT_OK
+
+
+_VERBS: list = [_add_synth, _add_validate, _add_inspect, _add_schemas, _add_ingest, _add_solve, _add_plan_tasks, _add_assemble, _add_preview, _add_export]  # the _add_<verb> functions, in the order --help lists them
 
 
 def build_parser() -> argparse.ArgumentParser:
