@@ -1,11 +1,19 @@
 """Contact physics on vs off: every figure of issue 7's "done when" list, side by side.
 
-Input: two real CMU boxing takes (subjects 14 and 13, ../shared/mocap) staged face to face
+Section 1, the solved shots (issue 7 measures these): every ``stages/demo/*.usda`` and
+``stages/scenarios/*.usda`` is planned once, then written twice through
+:func:`usdfight.usd.output.write_result`, kinematic (off) and with contact physics (on), and
+each written shot is read back through UsdSkel (:mod:`usdfight.usd.readback`); every figure
+is measured on those read-back joints. The source capture is every take of the libraries the
+fighters use.
+
+Section 2, CMU stagings. Input: two real CMU boxing takes (subjects 14 and 13, ../shared/mocap) staged face to face
 ``--gap`` metres apart (hips to hips; 0.6 m tangles their legs, 0.85 m is about the
 planner's preferred distance), so the kinematic bodies pass through each other, with a
 synthetic head hit every ``--hit-every`` seconds (alternately, 7 m/s). Run:
 
-    /work/venv/bin/python benchmarks/bench_physics.py [--seconds 20] [--gap 0.6 0.85]
+    /work/venv/bin/python benchmarks/bench_physics.py [--shots GLOB ...] [--no-cmu]
+        [--seconds 20] [--gap 0.6 0.85]
 
 Figures are measured on the written joint arrays (forward kinematics of the output local
 rotations and translations); the kinematic column is the staged input itself.
@@ -14,7 +22,9 @@ rotations and translations); the kinematic column is the staged input itself.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -122,12 +132,171 @@ def measure(sources, gap: float, seconds: float, hit_every: float) -> list[tuple
     return rows
 
 
+SHOT_GLOBS = ("stages/demo/*.usda", "stages/scenarios/*.usda")
+HEAD_PARTS = ("head", "neck")
+
+
+def _struck_part(body, gpos_frame: np.ndarray, point: np.ndarray) -> str:
+    """Body part of the capsule of ``body`` (posed at ``gpos_frame``) nearest ``point``."""
+    from usdfight.physics.bodies import segment_closest_params, segment_ends
+
+    start, end = segment_ends(body, gpos_frame)
+    s, _ = segment_closest_params(start, end, point, point)
+    closest = start + s[:, None] * (end - start)
+    gap = np.linalg.norm(closest - point, axis=-1) - body.radius
+    return body.part[int(np.argmin(gap))]
+
+
+def measure_shot(shot: Path, work: Path) -> dict:
+    """Issue 7's figures for one solved shot, off and on, measured on the read-back USD."""
+    from usdfight import plan
+    from usdfight.physics.bodies import fighter_bodies
+    from usdfight.usd.output import write_result
+    from usdfight.usd.readback import read_written_joints
+    from usdfight.usd.shot import read_shot
+
+    setup = read_shot(shot)
+    fps = setup.fps
+    kinematic = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count, fps,
+                                setup.seed)
+    motions = kinematic.motions
+    bodies = fighter_bodies(motions, setup.fighters)
+    simulate_particles(motions, kinematic.events, fps, bodies=bodies)  # compile, warm caches
+    start = time.process_time()
+    physical, particles = simulate_particles(motions, kinematic.events, fps, bodies=bodies)
+    cpu = time.process_time() - start
+    written = {}
+    for label, result in (("off", kinematic),
+                          ("on", dataclasses.replace(kinematic, motions=physical))):
+        out = work / shot.stem / label / "shot_solved.usda"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_result(out, shot, setup, result, {"command": ["bench"], "input_hash": "",
+                                                "seed": setup.seed})
+        joints = read_written_joints(out)
+        written[label] = [joints[m.fighter] for m in motions]
+    gpos = {k: [w.gpos for w in v] for k, v in written.items()}
+    frames = setup.frame_count
+    fig: dict = {"fighter_seconds": len(motions) * frames / fps, "cpu": cpu}
+    fig["pen"] = {k: max_penetration(bodies, g) for k, g in gpos.items()}
+    fig["particles"] = max(np.linalg.norm(w - p, axis=-1).max()
+                           for w, p in zip(gpos["on"], particles))
+    lengths = [np.linalg.norm(m.lpos[0], axis=-1) for m in motions]
+    fig["bones"] = {k: max(metrics.bone_length_error(x, m.skeleton.parents, n)
+                           for x, m, n in zip(g, motions, lengths)) for k, g in gpos.items()}
+    support = [foot_contacts(x, fps, m.joints) for x, m in zip(gpos["off"], motions)]
+    fig["drift"] = {k: np.concatenate([metrics.support_drift(x, s, m.joints, "toe")
+                                       for x, s, m in zip(g, support, motions)])
+                    for k, g in gpos.items()}
+    source_p999 = {}
+    for name, library in setup.libraries.items():
+        every = np.concatenate([metrics.angular_speeds(t.lrot, library.fps).ravel()
+                                for t in library.takes])
+        source_p999[name] = np.percentile(every, 99.9)
+    speeds = {"off": [], "on": []}
+    for i, (fighter, motion) in enumerate(zip(setup.fighters, motions)):
+        keep = metrics.away_from_hits(frames, fps, kinematic.events, motion.fighter)[1:]
+        limit = source_p999[fighter.library]
+        for k in ("off", "on"):
+            speeds[k].append((metrics.angular_speeds(written[k][i].lrot, fps)[keep], limit))
+    fig["speed_ratio"] = {k: max((np.percentile(v, 99.9) / lim if v.size else 0.0)
+                                 for v, lim in rows) for k, rows in speeds.items()}
+    fig["speed_over"] = {k: sum(int((v > lim).sum()) for v, lim in rows)
+                         for k, rows in speeds.items()}
+    fig["speed_made"] = sum(int(((on > lim) & (off <= lim)).sum())
+                            for (off, lim), (on, _) in zip(speeds["off"], speeds["on"]))
+    index = {m.fighter: i for i, m in enumerate(motions)}
+    pushes = []
+    for event in kinematic.events:
+        if event.kind != "hit" or event.target not in index:
+            continue
+        target = index[event.target]
+        k = min(round(event.time * fps), frames - 1)
+        point = np.asarray(event.point, dtype=float)
+        if _struck_part(bodies[target], gpos["off"][target][k], point) not in HEAD_PARTS:
+            continue
+        pushes.append([metrics.head_push_along_impulse(g[target], motions[target].joints,
+                                                       event, fps)
+                       for g in (gpos["off"], gpos["on"])])
+    fig["pushes"] = np.asarray(pushes, dtype=float).reshape(-1, 2)
+    fig["hits"] = sum(e.kind == "hit" for e in kinematic.events)
+    return fig
+
+
+def shot_table(figures: dict[str, dict]) -> list[tuple]:
+    """``(figure, off, on, goal)`` rows over all measured shots (worst shot per figure)."""
+    values = list(figures.values())
+    pen = {k: np.concatenate([f["pen"][k] for f in values]) for k in ("off", "on")}
+    drift = {k: np.concatenate([f["drift"][k] for f in values]) for k in ("off", "on")}
+    pushes = np.concatenate([f["pushes"] for f in values])
+    cpu = sum(f["cpu"] for f in values)
+    seconds = sum(f["fighter_seconds"] for f in values)
+    rows = [
+        ("max capsule penetration, cm", 100 * pen["off"].max(), 100 * pen["on"].max(), "<= 2"),
+        ("frames with penetration > 2 cm", (pen["off"] > 0.02).sum(),
+         (pen["on"] > 0.02).sum(), "0"),
+        ("written joints vs particles, max cm", np.nan,
+         100 * max(f["particles"] for f in values), "<= 1"),
+        ("bone length error, max %", 100 * max(f["bones"]["off"] for f in values),
+         100 * max(f["bones"]["on"] for f in values), "<= 0.5"),
+        ("support ball-of-foot drift/phase, max cm", 100 * drift["off"].max(),
+         100 * drift["on"].max(), "< 1"),
+        ("support phases drifting >= 1 cm", (drift["off"] >= 0.01).sum(),
+         (drift["on"] >= 0.01).sum(), f"0 of {drift['off'].size}"),
+        ("joint speed p99.9 / source p99.9 (off hits)",
+         max(f["speed_ratio"]["off"] for f in values),
+         max(f["speed_ratio"]["on"] for f in values), "<= 1"),
+        ("joint speed samples > source p99.9 (off hits)",
+         sum(f["speed_over"]["off"] for f in values),
+         sum(f["speed_over"]["on"] for f in values), "as kinematic"),
+        ("  of them where kinematic is under it (physics-made)", 0,
+         sum(f["speed_made"] for f in values), "0"),
+        ("head hits (of all hits)", pushes.shape[0], sum(f["hits"] for f in values), ""),
+        ("head push along impulse in 0.1 s, mean cm",
+         100 * pushes[:, 0].mean() if pushes.size else np.nan,
+         100 * pushes[:, 1].mean() if pushes.size else np.nan, "on > off"),
+        ("head hits where head moves more than kinematic", np.nan,
+         (pushes[:, 1] > pushes[:, 0]).sum(), f"{pushes.shape[0]} of {pushes.shape[0]}"),
+        ("CPU ms per fighter-second", np.nan, 1000 * cpu / seconds, "<= 10"),
+    ]
+    return rows
+
+
+def print_rows(rows: list[tuple]) -> None:
+    """Print ``(figure, off, on, goal)`` rows as a table."""
+    print(f"{'figure':56s}{'off':>11s}{'on':>11s}  goal")
+    for name, off, on, goal in rows:
+        print(f"{name:56s}{float(off):11.3f}{float(on):11.3f}  {goal}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--gap", type=float, nargs="+", default=[0.6, 0.85])
     parser.add_argument("--hit-every", type=float, default=2.0)
+    parser.add_argument("--shots", nargs="*", default=list(SHOT_GLOBS),
+                        help="shot files or globs under the repository (default: demo and "
+                             "scenarios); none skips the section")
+    parser.add_argument("--no-cmu", action="store_true", help="skip the CMU staging section")
     args = parser.parse_args()
+    shots = sorted({p for pattern in args.shots for p in REPO.glob(pattern)})
+    if shots:
+        figures = {}
+        with tempfile.TemporaryDirectory() as work:
+            for shot in shots:
+                figures[shot.stem] = fig = measure_shot(shot, Path(work))
+                print(f"{shot.relative_to(REPO)}: penetration {100 * fig['pen']['off'].max():.2f}"
+                      f" -> {100 * fig['pen']['on'].max():.2f} cm, joints vs particles "
+                      f"{100 * fig['particles']:.2f} cm, drift {100 * fig['drift']['on'].max():.2f}"
+                      f" cm, speed p99.9 {fig['speed_ratio']['off']:.2f} -> "
+                      f"{fig['speed_ratio']['on']:.2f}x source, "
+                      f"{1000 * fig['cpu'] / fig['fighter_seconds']:.1f} ms/fighter-s",
+                      flush=True)
+        print(f"\n{len(shots)} solved shots written and read back through UsdSkel; "
+              "off = --no-physics, on = physics")
+        print_rows(shot_table(figures))
+        print()
+    if args.no_cmu:
+        return 0
     paths = [MOCAP / name for name in TAKES]
     if not all(p.is_file() for p in paths):
         print(f"CMU takes not found in {MOCAP}; nothing to measure", file=sys.stderr)

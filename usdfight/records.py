@@ -229,6 +229,9 @@ class Fighter:
     """Prim paths of explicit opponents, empty for automatic."""
     path_points: np.ndarray | None = None
     """``(K, 2)`` checkpoints (x, z) in metres to follow, or ``None``."""
+    body_radii: tuple[tuple[str, float], ...] = ()
+    """Per body part capsule radius overrides ``(part, metres)`` (``fight:bodyParts`` and
+    ``fight:bodyRadii``); parts not named keep the computed radius."""
 
 
 @dataclass(frozen=True)

@@ -394,3 +394,14 @@ def capsule_mesh(body: BodyModel, gpos: np.ndarray, around: int = 12,
         base += len(verts)
     return CapsuleMesh(np.asarray(points, dtype=float), np.asarray(counts, dtype=np.int64),
                        np.asarray(indices, dtype=np.int64), np.asarray(owners, dtype=np.int64))
+
+
+def fighter_bodies(motions: list, fighters: list) -> list[BodyModel]:
+    """Capsule bodies of ``motions`` (FighterMotion), each with its fighter's radius overrides.
+
+    ``fighters`` are :class:`usdfight.records.Fighter` records; the one whose ``path`` is a
+    motion's ``fighter`` gives its ``body_radii`` (part, metres); motions without one get
+    the computed radii.
+    """
+    overrides = {f.path: dict(f.body_radii) for f in fighters}
+    return [body_capsules(m.skeleton, m.joints, overrides.get(m.fighter)) for m in motions]

@@ -41,7 +41,7 @@ import usdfight
 from usdfight.errors import BadInput
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import rest_positions
-from usdfight.physics.bodies import body_capsules, capsule_mesh
+from usdfight.physics.bodies import capsule_mesh, fighter_bodies
 from usdfight.records import BoutResult, Event, FighterMotion
 from usdfight.usd.shot import ShotSetup
 from usdfight.usd.skel import (
@@ -235,7 +235,7 @@ def _uniform(spec: Sdf.PrimSpec, name: str, type_name, value) -> None:
 def _author_proxy(stage: Usd.Stage, path: str, skeleton_path: str, motion: FighterMotion,
                   setup: ShotSetup) -> None:
     """A capsule Mesh bound rigidly (one joint, weight 1 per vertex) in the rest pose."""
-    body = body_capsules(motion.skeleton, motion.joints)
+    body = fighter_bodies([motion], setup.fighters)[0]
     mesh_data = capsule_mesh(body, rest_positions(motion.skeleton))
     up = up_axis_rotation(setup.up_axis)
     points = quat_apply(up, mesh_data.points) / setup.metres_per_unit

@@ -178,7 +178,8 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
             path=str(where), library=library, style=styles[style_path],
             team=team or str(where), position=position, heading=heading,
             reaction_library=reaction, opponents=opponents,
-            path_points=_checkpoints(stage, prim, xform_cache, up_axis, metres_per_unit)))
+            path_points=_checkpoints(stage, prim, xform_cache, up_axis, metres_per_unit),
+            body_radii=_body_radii(prim, metres_per_unit)))
         rigs[str(where)] = _rig(prim, xform_cache, root_to_world)
 
     _check_separation(fighters)
@@ -194,6 +195,16 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
         default_prim=default_prim.GetName() if default_prim else "",
         shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs,
         input_files=input_files, input_hash=_contents_hash(input_files))
+
+
+def _body_radii(prim: Usd.Prim, metres_per_unit: float) -> tuple[tuple[str, float], ...]:
+    """``fight:bodyParts`` paired with ``fight:bodyRadii`` (stage units) as (part, metres)."""
+    parts = list(prim.GetAttribute("fight:bodyParts").Get() or [])
+    radii = list(prim.GetAttribute("fight:bodyRadii").Get() or [])
+    if len(parts) != len(radii):
+        raise MalformedStage(f"{prim.GetPath()}: fight:bodyParts names {len(parts)} parts but "
+                             f"fight:bodyRadii has {len(radii)} radii; give one radius per part")
+    return tuple((str(p), float(r) * metres_per_unit) for p, r in zip(parts, radii))
 
 
 def _layer_files(stage: Usd.Stage) -> tuple[str, ...]:
