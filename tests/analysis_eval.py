@@ -3,9 +3,8 @@
 The analysis never sees labels; this module compares its output with them afterwards:
 
 - **boundary F1**: predicted internal cuts against label boundaries, one-to-one matches
-  within a tolerance (0.1 s). The runner's labels mark whole runs while the paper (and the
-  analysis) cuts a run stride by stride, so predicted cuts strictly inside a labelled ``run``
-  are left out of the runner's count.
+  within a tolerance (0.1 s). Every cut counts: the runner's labels cut a run step by step
+  at the centre of each support phase, as the paper's rule does.
 - **kind, label, height/direction accuracy**: each predicted action is compared with the
   labelled segment it overlaps most; height and direction are scored on labelled attacks and
   defenses.
@@ -42,9 +41,7 @@ def score(library, segments: list[dict], fps: float, frame_count: int) -> dict[s
     truth = [s["start"] for s in segments[1:]]
     cuts = sorted({a.start for a in library.actions} | {a.end for a in library.actions}
                   - {0, frame_count - 1})
-    runs = [(s["start"], s["end"]) for s in segments if s["label"] == "run"]
     tolerance = round(0.1 * fps)
-    cuts = [c for c in cuts if not any(a + tolerance < c < b - tolerance for a, b in runs)]
     kind = label = placed = placed_total = 0
     for action in library.actions:
         overlaps = [min(action.end, s["end"]) - max(action.start, s["start"]) for s in segments]

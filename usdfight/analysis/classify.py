@@ -74,6 +74,8 @@ TURN_ANGLE = np.radians(20.0)
 """Heading change for a turn, radians."""
 RUN_SPEED_PER_LEG = 1.6
 """Mean hips speed of a run, leg lengths per second."""
+STRIDE_BRAKING = 0.8
+"""A running step ending below this share of its starting hips speed is braking (``stop``)."""
 IDLE_ENERGY = 0.15
 """Mean motion energy below this share of the take median is idle (hands down) or guard."""
 UNKNOWN_CONFIDENCE = 0.4
@@ -170,13 +172,17 @@ def _height_class(y: float, stand: float, kick: bool = False) -> str:
 
 
 def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMap,
-                     start: int, end: int, energy_median: float) -> Classification:
+                     start: int, end: int, energy_median: float,
+                     stride: tuple[bool, bool] = (False, False)) -> Classification:
     """Kind, label and figures of frames ``start`` to ``end`` (inclusive) of a take.
 
-    A decision whose confidence is below :data:`UNKNOWN_CONFIDENCE` comes back as kind and
-    label ``unknown`` (keeping its root displacement, turn and confidence) rather than a guess.
+    ``stride`` says whether the segment's start and end cuts are support cuts (the segmenter
+    found the body running there): such a segment is part of a run, setting off, running or
+    braking to a halt. A decision whose confidence is below :data:`UNKNOWN_CONFIDENCE` comes
+    back as kind and label ``unknown`` (keeping its root displacement, turn and confidence)
+    rather than a guess.
     """
-    decided = _decide(features, skeleton, joints, start, end, energy_median)
+    decided = _decide(features, skeleton, joints, start, end, energy_median, stride)
     if decided.confidence < UNKNOWN_CONFIDENCE:
         return Classification("unknown", "unknown", root_delta=decided.root_delta,
                               turn=decided.turn, confidence=decided.confidence)
@@ -184,7 +190,7 @@ def classify_segment(features: TakeFeatures, skeleton: Skeleton, joints: JointMa
 
 
 def _decide(features: TakeFeatures, skeleton: Skeleton, joints: JointMap, start: int, end: int,
-            energy_median: float) -> Classification:
+            energy_median: float, stride: tuple[bool, bool] = (False, False)) -> Classification:
     """The classifier's best decision for one segment, with its confidence."""
     fps = features.fps
     gpos = features.gpos[start:end + 1]
@@ -215,6 +221,15 @@ def _decide(features: TakeFeatures, skeleton: Skeleton, joints: JointMap, start:
     if hips_y[0] < hips_y.max() - 0.35 * leg and hips_y[0] < 0.6 * leg:
         return Classification("reaction", "getUp", confidence=0.8, **common)
 
+    # One step of a run (cut at support centres): setting off from a stand, a running step,
+    # or braking (slowing step by step down to the stance that ends the run).
+    if any(stride):
+        first_speed = float(np.mean(_speed(hips[: max(3, len(hips) // 4)], fps)))
+        last_speed = float(np.mean(_speed(hips[-max(3, len(hips) // 4):], fps)))
+        braking = last_speed < STRIDE_BRAKING * first_speed
+        if stride[1] and (not stride[0] or not braking):
+            return Classification("transition", "run", confidence=0.8, **common)
+        return Classification("transition", "stop", confidence=0.8, **common)
     # Running and stopping move the head about the hips too: they come before evasions.
     if running:
         return Classification("transition", "run",

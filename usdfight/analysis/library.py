@@ -101,9 +101,12 @@ def build_library(clips: list[Clip], name: str, performer: str,
             0.9 * (take_index + 0.5) / len(clips))
         # Long takes (a few minutes) get a step of the progress bar every tenth of the way.
         step = max(1, len(segments) // 10) if len(segments) >= LONG_TAKE_SEGMENTS else 0
+        support = [rule == "support" for rule in cut.rules]
         for number, (start, end) in enumerate(segments):
+            stride = (support[number], support[number + 1])
             raw.append((take_index, start, end,
-                        classify.classify_segment(features, skeleton, joints, start, end, median)))
+                        classify.classify_segment(features, skeleton, joints, start, end, median,
+                                                  stride)))
             if step and number % step == step - 1:
                 share = (take_index + 0.5 + 0.5 * (number + 1) / len(segments)) / len(clips)
                 say(f"take {take_index + 1}/{len(clips)}: classified {number + 1} of "

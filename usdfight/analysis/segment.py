@@ -23,8 +23,8 @@ of the acceleration of the joints is large", because the body is then mid-action
    stretch is a candidate instead, with no veto: a runner is never still.
 4. **Spacing**: candidates are taken calmest first and kept when at least
    :data:`MIN_ACTION_SECONDS` from every kept cut.
-5. **Maximum length**: a segment longer than :data:`MAX_ACTION_SECONDS` is split at its
-   calmest frame (preferring double-support frames) at least the minimum length from its
+5. **Maximum length**: a segment longer than :data:`MAX_ACTION_SECONDS` is split at the
+   centre of its calmest hold (preferring double-support frames) at least the minimum length from its
    ends, until none is too long. Edge segments shorter than the minimum are trimmed.
 
 Every time is in seconds and every speed-like figure per second, so the frame rate does not
@@ -210,7 +210,13 @@ def _split_long(cuts: dict[int, str], calm: np.ndarray, double: np.ndarray,
             inner = np.arange(a + min_len, b - min_len + 1)
             if inner.size == 0:
                 continue
-            out[int(inner[np.argmin(cost[inner])])] = "maxLength"
+            # The centre of the calmest hold (a knockdown cut while lying still), not
+            # wherever the sway happens to be least.
+            inner_cost = cost[inner]
+            lowest = float(inner_cost.min())
+            hold = inner_cost <= HOLD_PER_MINIMUM * lowest + HOLD_MARGIN
+            hold_first, hold_last = max(runs(hold), key=lambda r: (r[1] - r[0], -r[0]))
+            out[int(inner[(hold_first + hold_last) // 2])] = "maxLength"
         if pending == sorted(out):
             return out
         pending = sorted(out)

@@ -466,18 +466,27 @@ class _Author:
         return act
 
     def bounce(self) -> Act:
+        """A guard bounce: light hops from foot to foot, both feet set down between hops.
+
+        Each hop is an action of its own (the paper cuts at the centre of every double
+        support), so each gets a ``guard`` label ending at the centre of the set that
+        follows it.
+        """
         act = Act(0.0, [])
         hops = int(self.rng.integers(2, 5))
         period = self.slow(0.42)
+        swing = period * 0.72
         foot = int(self.rng.integers(0, 2))
         for k in range(hops):
             start = k * period
             lift = self.uniform(0.06, 0.09)
-            act.feet.append(FootMove((foot + k) % 2, start, period * 0.95,
+            act.feet.append(FootMove((foot + k) % 2, start, swing,
                                      self.rng.normal(0.0, 0.015, 2), lift=lift))
-            act.go_and_back(HIP, [0.0, 0.025, 0.0], start, period * 0.4, 0.0, period * 0.4)
+            act.go_and_back(HIP, [0.0, 0.025, 0.0], start, swing * 0.5, 0.0, swing * 0.5)
+            end = start + swing + 0.5 * (period - swing) if k < hops - 1 else hops * period
+            act.labels.append(Label(end, "transition", "guard",
+                                    effector=FOOT_NAMES[(foot + k) % 2][:-7] + "Foot"))
         act.duration = hops * period
-        act.labels = [Label(act.duration, "transition", "guard")]
         return act
 
     # --- reactions ---------------------------------------------------------------------
@@ -534,8 +543,9 @@ class _Author:
     def knockdown(self) -> Act:
         act = Act(0.0, [])
         fall = self.vary(0.75, 0.1)
-        down = self.uniform(1.0, 2.0)
-        rise = self.slow(1.3)
+        down = self.uniform(0.9, 1.4)
+        # A tired boxer rises more slowly, yet within the 3 s an action may last.
+        rise = self.uniform(1.0, 1.2) * np.sqrt(self.style.tempo)
         hips_drop = [0.0, -(self.style.hips_height - 0.24), -0.38]
         act.go_and_back(HIP, hips_drop, 0.0, fall, down, rise)
         act.go_and_back(CHEST, [0.0, -0.55, 0.0], 0.1, fall, down, rise)

@@ -341,7 +341,31 @@ def perform(seconds: float, fps: float, rng: np.random.Generator) -> tuple[Perfo
     knee_poles = np.stack([np.sin(foot_yaw), np.full_like(foot_yaw, 0.15), np.cos(foot_yaw)], -1)
     performance = Performance(hips, pelvis, chest, head, hands, elbow_poles, toes, foot_yaw,
                               foot_pitch, knee_poles, contacts)
-    return performance, _segments(schedule, fps, frames)
+    return performance, _stride_segments(_segments(schedule, fps, frames), contacts)
+
+
+def _stride_segments(segments: list[dict], contacts: np.ndarray) -> list[dict]:
+    """Cut every run and stop at the centre of each of its single-support phases.
+
+    A run has no double support, so the paper's rule (cut at the centre of double support)
+    gives way to the centre of each support phase (one foot planted, ``contacts`` ``(F, 2)``
+    the authored schedule): a run is one action per step, about three a second. The pieces
+    up to the braking touchdown are ``run``, the rest (slowing to a halt) ``stop``.
+    """
+    single = contacts.any(axis=1) & ~contacts.all(axis=1)
+    edges = np.diff(np.concatenate([[0], single.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    centres = (starts + ends) // 2
+    out: list[dict] = []
+    for segment in segments:
+        if segment["label"] not in ("run", "stop"):
+            out.append(segment)
+            continue
+        inner = [int(c) for c in centres if segment["start"] + 1 < c < segment["end"] - 1]
+        bounds = [segment["start"], *inner, segment["end"] + 1]
+        for first, after in zip(bounds[:-1], bounds[1:]):
+            out.append({**segment, "start": first, "end": after - 1})
+    return out
 
 
 def _segments(schedule: _Schedule, fps: float, frames: int) -> list[dict]:
