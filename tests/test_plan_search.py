@@ -173,3 +173,18 @@ def test_critical_tree_counts_the_knuth_moore_minimal_leaves():
     b = 4
     children = [(False, [float(10 - i)] + [20.0] * (b - 1), float(10 - i)) for i in range(b)]
     assert critical_leaves((True, children, 10.0)) == 2 * b - 1
+
+
+def test_a_fighter_reacting_to_a_hit_is_not_struck_again_until_it_recovers(context):
+    table = context.tables[0]
+    labels = np.array([a.label for a in table.actions])
+    straight = int(np.flatnonzero(labels == "straight")[0])
+    snap = int(np.flatnonzero(labels == "headSnap")[0])
+    reacting = Avatar(0.0, 0.75, np.pi, snap, -0.05, 0.35, target=0, reacting=True)
+    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1), reacting), ((), ()))
+    exp = expand(context, state, 0, 0, candidates=np.array([straight]))
+    assert exp.own_resolved[0] and not exp.own_lands[0]
+    fresh = dataclasses.replace(reacting, reacting=False)
+    exp = expand(context, State((state.avatars[0], fresh), ((), ())), 0, 0,
+                 candidates=np.array([straight]))
+    assert exp.own_lands[0]

@@ -98,6 +98,9 @@ class Avatar:
     """Action forced at ``end`` (a hit reaction or a get-up), ``-1`` when free to choose."""
     checkpoint: int = 0
     """Index of the next path checkpoint."""
+    reacting: bool = False
+    """The current action is a forced reaction (or get-up): no strike lands until it ends,
+    so a fighter who is hit recovers instead of being locked in reactions."""
 
 
 @dataclass(eq=False)
@@ -345,7 +348,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         idx = np.flatnonzero(own_resolved)
         fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, hc[idx])
         hips, head = torso_at(opp_table, opp, own_hit[idx])
-        touches = segment_distance(fist, hips, head) <= BODY_RADIUS
+        touches = (segment_distance(fist, hips, head) <= BODY_RADIUS) & (not opp.reacting)
         effect = np.zeros(len(idx))
         if opp_table.kind[opp.action] == DEFENSE and counters is not None:
             offset = opp.start - t
@@ -377,7 +380,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             seg = table.torso[cand[idx], k]
             hips = _world_from(seg[:, 0], x0, z0, hc[idx])
             head = _world_from(seg[:, 1], x0, z0, hc[idx])
-            touches = segment_distance(fist[None, :], hips, head) <= BODY_RADIUS
+            touches = (segment_distance(fist[None, :], hips, head) <= BODY_RADIUS) & (
+                me.forced < 0)
             matrix = ctx.counters.get((e, chooser))
             eff = np.zeros(len(idx))
             if matrix is not None:
@@ -534,7 +538,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         else -1
     pending = float(exp.own_hit[k]) if not exp.own_resolved[k] else math.inf
     me = Avatar(x0, z0, h0, a, t, float(exp.end[k]), hit=pending, target=exp.target,
-                forced=forced_next, checkpoint=checkpoint)
+                forced=forced_next, checkpoint=checkpoint, reacting=me_old.forced >= 0)
     if events is not None:
         events.append((t, "launch", c, -1, a, 0.0, (x0, 0.0, z0), (0.0, 0.0, 0.0)))
     target = exp.target
@@ -549,7 +553,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
             reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head)
             avatars[target] = Avatar(opp.x, opp.z, opp.heading, opp.action, opp.start, hit_time,
                                      hit=math.inf, target=opp.target, forced=reaction,
-                                     checkpoint=opp.checkpoint)
+                                     checkpoint=opp.checkpoint, reacting=opp.reacting)
             if events is not None:
                 events.append((hit_time, "hit", c, target, a, damage, tuple(point), tuple(velocity)))
                 if ctx.tables[target].actions[reaction].label == "knockdown":
@@ -569,12 +573,13 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         velocity = _world_from(otab.velocity_at_hit[other.action], 0.0, 0.0, other.heading)
         avatars[e] = Avatar(other.x, other.z, other.heading, other.action, other.start, other.end,
                             hit=math.inf, target=other.target, forced=other.forced,
-                            checkpoint=other.checkpoint)
+                            checkpoint=other.checkpoint, reacting=other.reacting)
         if lands[k]:
             hips, head = torso_at(table, me, hit_time)
             reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head)
             me = Avatar(me.x, me.z, me.heading, me.action, me.start, hit_time, hit=math.inf,
-                        target=me.target, forced=reaction, checkpoint=me.checkpoint)
+                        target=me.target, forced=reaction, checkpoint=me.checkpoint,
+                        reacting=me.reacting)
             if events is not None:
                 events.append((hit_time, "hit", e, c, other.action, float(damage[k]),
                                tuple(point), tuple(velocity)))
