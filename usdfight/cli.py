@@ -39,6 +39,22 @@ def _say(args: argparse.Namespace, line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
 
+def _naming(source: str):
+    """A context manager giving core errors (which know no files) the input file's name."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def prefixed():
+        try:
+            yield
+        except UsdFightError as exc:
+            if source in str(exc):
+                raise
+            raise type(exc)(f"{source}: {exc}") from exc
+
+    return prefixed()
+
+
 # --- verbs -----------------------------------------------------------------------------
 
 def _add_validate(sub) -> None:
@@ -148,6 +164,9 @@ def _add_solve(sub) -> None:
                    help="write the planned (kinematic) motion without contact physics")
     p.add_argument("--usda", action="store_true",
                    help="write the fighter layers as text .usda instead of binary .usdc")
+    p.add_argument("--preview", action="store_true",
+                   help="also render the result off-screen: OUT's folder/preview/ gets the "
+                        "frames (preview.<frame>.png) and contact_sheet.png")
     crowd = p.add_argument_group("crowd and farm (usdfight.crowd)")
     crowd.add_argument("--workers", type=int, metavar="N",
                        help="processes solving fight groups in parallel; 0 uses every core "
@@ -226,8 +245,9 @@ def _run_solve(args: argparse.Namespace) -> int:
         if result is None:  # --task: one farm task wrote its work file
             return EXIT_OK
     else:
-        result = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count,
-                                 setup.fps, setup.seed, **options)
+        with _naming(args.shot):
+            result = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count,
+                                     setup.fps, setup.seed, **options)
     progress(setup.frame_count)
     if not args.no_physics:
         result = _simulate_physics(result, setup)
@@ -245,6 +265,13 @@ def _run_solve(args: argparse.Namespace) -> int:
                             "seed": setup.seed}, fighter_suffix=suffix)
     crowd_run.finished(args, setup, out)  # the crowd work folder goes once the result is out
     _say(args, f"solve: wrote {out} ({len(written)} files, {len(result.events)} events)")
+    if args.preview:
+        from usdfight.preview.dailies import PreviewOptions, preview_solved
+
+        folder = out.parent / "preview"
+        preview_solved(out, PreviewOptions(output_dir=folder,
+                                           contact_sheet=folder / "contact_sheet.png"))
+        _say(args, f"solve: preview frames and contact sheet in {folder}")
     if args.json:
         summary = {"output": str(out), "seed": setup.seed,
                    "frames": [setup.start, setup.end],
@@ -328,9 +355,10 @@ def _run_ingest(args: argparse.Namespace) -> int:
             filled = int(round(share * 20))
             _say(args, f"ingest: [{'#' * filled}{'.' * (20 - filled)}] {share:4.0%} {step}")
 
-    library, report = build_library(clips, name, args.performer, overrides,
-                                    tuple(args.style_tag), progress,
-                                    source=", ".join(args.takes))
+    with _naming(", ".join(args.takes)):
+        library, report = build_library(clips, name, args.performer, overrides,
+                                        tuple(args.style_tag), progress,
+                                        source=", ".join(args.takes))
     _say(args, f"ingest: writing {output}")
     write_library(output, library, source_files=[] if args.no_source_files else list(args.takes))
     report["output"] = str(output)
