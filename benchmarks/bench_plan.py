@@ -8,7 +8,7 @@ alpha-beta's CPU speed-up over plain min-max. Libraries: a paper-sized one built
 7-minute energetic sample take, and one built from the real CMU take 14_01 (with the sample
 library as its reaction library) when ../shared/mocap is present.
 
-Run: ``/work/venv/bin/python benchmarks/bench_plan.py [--seconds 15] [--depths 2,3,4,5]``
+Run: ``python benchmarks/bench_plan.py [--seconds 12] [--depths 2,3,4,5]``
 Target (issue 5): depth 4 <= 0.25 CPU s per animation second on the paper-sized library,
 leaves within 3x the critical tree.
 """
@@ -17,10 +17,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
 
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
@@ -29,7 +33,7 @@ from usdfight.plan.search import Searcher, critical_leaves
 from usdfight.records import Fighter, Style
 from usdfight.synth.take import generate_take
 
-MOCAP = Path(__file__).resolve().parents[2] / "shared" / "mocap" / "cmu_14_01_boxing_subject14.bvh"
+MOCAP = REPO.parent / "shared" / "mocap" / "cmu_14_01_boxing_subject14.bvh"
 FPS = 30.0
 
 
