@@ -153,3 +153,10 @@ def test_two_chasers_and_a_runaway_share_one_tree_and_a_catch_ends_the_chase():
         assert caught[0].target == "/Shot/R"
         assert max(launch.frame for m in result.motions for launch in m.launches) <= \
             int(round(caught[0].time * 30.0)) + 1
+
+
+def test_progress_is_reported_in_frames_planned(libraries):
+    a, b = pf.facing_pair(1.2)
+    seen: list[int] = []
+    solve_bout([a, b], libraries, 90, 30.0, seed=0, progress=seen.append)
+    assert seen and seen == sorted(seen) and 0 <= seen[-1] < 90

@@ -199,7 +199,7 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
 def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
                fps: float, seed: int, budget_nodes: int | None = None,
                beam: int | None = DEFAULT_BEAM,
-               decision_log: list | None = None) -> BoutResult:
+               decision_log: list | None = None, progress=None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -211,7 +211,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     included, expands only its ``beam`` best choices by immediate edge value; the last ply
     always evaluates every unpruned choice; ``None`` searches full width. With a
     ``decision_log`` list, every search appends ``(chooser, state, root uses)`` so a
-    benchmark can replay the very same decisions.
+    benchmark can replay the very same decisions. ``progress`` (a callable taking the
+    number of frames planned so far) is called after every decision instant.
     """
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam)
     tables = ctx.tables
@@ -276,6 +277,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                                       action=tables[c].actions[me.action].name,
                                       library=library, forced=forced))
         state = State(state.avatars, tuple(() for _ in fighters), state.caught)
+        if progress is not None:
+            progress(min(int(now * fps), frame_count - 1))
         for i, avatar in enumerate(state.avatars):
             if segments[i]:
                 segments[i][-1][1] = avatar.end
