@@ -74,12 +74,14 @@ def _run_validate(args: argparse.Namespace) -> int:
     import json
 
     from usdfight.errors import UnreadableFile
+    from usdfight.usd.stage import quiet_usd_diagnostics
     from usdfight.usd.validate import Problem, validate_file
 
     problems, unreadable = [], []
     for stage in args.stages:
         try:
-            problems += validate_file(stage)
+            with quiet_usd_diagnostics():  # USD's warnings go to the --debug log
+                problems += validate_file(stage)
         except UnreadableFile as exc:
             unreadable.append(Problem("", "unreadable", str(exc), stage))
     if args.json:
@@ -110,8 +112,10 @@ def _run_inspect(args: argparse.Namespace) -> int:
     import json
 
     from usdfight.usd.inspect import inspect_file, summary_lines
+    from usdfight.usd.stage import quiet_usd_diagnostics
 
-    summary = inspect_file(args.stage)
+    with quiet_usd_diagnostics():  # USD's warnings go to the --debug log
+        summary = inspect_file(args.stage)
     if args.json:
         print(json.dumps(summary, indent=2, sort_keys=True))
     else:

@@ -17,7 +17,7 @@ from pxr import Usd
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from usdfight.usd.stage import open_stage, relationship_targets, stage_units
+from usdfight.usd.stage import number_value, open_stage, relationship_targets, stage_units
 from usdfight.usd.styles import STYLE_ATTRIBUTES, read_style
 
 FIGHTER_API = "FightAvatarAPI"
@@ -78,7 +78,7 @@ def _library_summary(stage: Usd.Stage, library: Usd.Prim) -> dict:
     return {
         "path": str(library.GetPath()),
         "performer": str(library.GetAttribute("fight:performer").Get() or ""),
-        "framesPerSecond": float(library.GetAttribute("fight:framesPerSecond").Get() or 0.0),
+        "framesPerSecond": float(number_value(library, "fight:framesPerSecond", 0.0)),
         "actions": len(actions),
         "actionsByKind": dict(sorted(kinds.items())),
         "actionsByLabel": dict(sorted(labels.items())),
@@ -113,14 +113,14 @@ def inspect_stage(stage: Usd.Stage) -> dict:
             entry = {"path": str(prim.GetPath())}
             entry.update({attribute.split(":", 1)[1]: getattr(style, field)
                           for field, attribute in STYLE_ATTRIBUTES.items()})
-            entry["desiredHeading"] = float(prim.GetAttribute("fight:desiredHeading").Get())
+            entry["desiredHeading"] = float(number_value(prim, "fight:desiredHeading"))
             styles.append(entry)
         elif type_name == "FightShot":
             shots.append({
                 "path": str(prim.GetPath()),
-                "startFrame": float(prim.GetAttribute("fight:startFrame").Get()),
-                "endFrame": float(prim.GetAttribute("fight:endFrame").Get()),
-                "seed": int(prim.GetAttribute("fight:seed").Get()),
+                "startFrame": float(number_value(prim, "fight:startFrame")),
+                "endFrame": float(number_value(prim, "fight:endFrame")),
+                "seed": int(number_value(prim, "fight:seed")),
                 "fighters": [str(t) for t in relationship_targets(prim, "fight:fighters")],
             })
         elif type_name == "FightEvent":

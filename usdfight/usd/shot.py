@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,12 +37,16 @@ from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLar
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
 from usdfight.records import Fighter, MotionLibrary, Style
 from usdfight.usd.skel import up_axis_rotation
-from usdfight.usd.stage import missing_unit_metadata, open_stage, stage_units
+from usdfight.usd.stage import missing_unit_metadata, number_value, open_stage, stage_units
+from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
 log = logging.getLogger(__name__)
 
 MAX_SEARCH_DEPTH = 8
 """Deepest search a style may ask for, plies; the benchmarks stop at 5."""
+MAX_FLOOR_EXTENT_M = 100000.0
+"""Farthest from the origin a fighter may start, metres (beyond it 32-bit USD points lose
+centimetres and the shot is surely mis-scaled)."""
 MIN_START_SEPARATION_M = 0.4
 """Closest two fighters may start on the floor (about two torso radii), metres."""
 
@@ -171,7 +176,7 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
             if key and key not in library_paths:
                 library_paths.append(key)
         root_to_world = np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=float)
-        position, heading = _floor_placement(root_to_world, up_axis, metres_per_unit)
+        position, heading = _floor_placement(root_to_world, up_axis, metres_per_unit, where)
         team = str(prim.GetAttribute("fight:team").Get() or "")
         opponents = tuple(str(p) for p in _targets(prim, "fight:opponents"))
         fighters.append(Fighter(
@@ -243,7 +248,7 @@ def _settings(shot_prim: Usd.Prim | None) -> dict:
              "regroup_interval": ("fight:regroupInterval", 2.0), "workers": ("fight:workers", 0)}
     out = {}
     for key, (attribute, fallback) in names.items():
-        value = shot_prim.GetAttribute(attribute).Get() if shot_prim else None
+        value = number_value(shot_prim, attribute) if shot_prim else None
         out[key] = type(fallback)(value if value is not None else fallback)
     return out
 
@@ -255,8 +260,8 @@ def _frame_range(stage: Usd.Stage, shot_prim: Usd.Prim | None,
         start, end = float(frames[0]), float(frames[1])
         where = "--frames"
     elif shot_prim is not None:
-        start = float(shot_prim.GetAttribute("fight:startFrame").Get())
-        end = float(shot_prim.GetAttribute("fight:endFrame").Get())
+        start = float(number_value(shot_prim, "fight:startFrame"))
+        end = float(number_value(shot_prim, "fight:endFrame"))
         where = f"{shot_prim.GetPath()}: fight:startFrame/fight:endFrame"
     elif stage.HasAuthoredTimeCodeRange():
         start, end = float(stage.GetStartTimeCode()), float(stage.GetEndTimeCode())
@@ -264,6 +269,8 @@ def _frame_range(stage: Usd.Stage, shot_prim: Usd.Prim | None,
     else:
         raise BadInput(f"{path}: no frame range; author a FightShot with fight:startFrame and "
                        "fight:endFrame, the stage's start/end time codes, or pass --frames")
+    if not (math.isfinite(start) and math.isfinite(end)):
+        raise BadInput(f"{where} {start:g}:{end:g}: frames must be finite time codes")
     if not end > start:
         raise BadInput(f"{where} {start:g}:{end:g} is an empty or reversed frame range; the "
                        "last frame must come after the first")
@@ -328,8 +335,14 @@ def _checked_style(style: Style, style_path: str) -> Style:
         raise SearchTooLarge(f"{style_path}: fight:depth {style.depth} is beyond the "
                              f"{MAX_SEARCH_DEPTH}-ply budget; give a depth from 1 to "
                              f"{MAX_SEARCH_DEPTH}")
-    if style.temperature < 0.0:
-        raise BadInput(f"{style_path}: fight:temperature {style.temperature} is negative; use 0 "
+    for weight_field in WEIGHT_FIELDS:
+        weight = getattr(style, weight_field)
+        if not (math.isfinite(weight) and weight >= 0.0):
+            raise BadInput(f"{style_path}: {STYLE_ATTRIBUTES[weight_field]} {weight} is not a finite "
+                           "weight >= 0; use 0 to switch the term off")
+    if not (math.isfinite(style.temperature) and style.temperature >= 0.0):
+        raise BadInput(f"{style_path}: fight:temperature {style.temperature} is not a finite "
+                       "number >= 0; use 0 "
                        "for deterministic choices or a positive temperature")
     return style
 
@@ -339,10 +352,14 @@ def _to_core_points(points: np.ndarray, up_axis: str, metres_per_unit: float) ->
     return quat_apply(quat_inv(up_axis_rotation(up_axis)), np.asarray(points) * metres_per_unit)
 
 
-def _floor_placement(root_to_world: np.ndarray, up_axis: str,
-                     metres_per_unit: float) -> tuple[tuple[float, float], float]:
+def _floor_placement(root_to_world: np.ndarray, up_axis: str, metres_per_unit: float,
+                     where="the fighter") -> tuple[tuple[float, float], float]:
     """Floor position (x, z) in metres and heading in radians of a SkelRoot's transform."""
     origin = _to_core_points(root_to_world[3, :3], up_axis, metres_per_unit)
+    if not (np.all(np.isfinite(root_to_world)) and np.all(np.abs(origin) <= MAX_FLOOR_EXTENT_M)):
+        raise MalformedStage(f"{where}: its transform places it at {origin.tolist()} m; fighters "
+                             f"stand within {MAX_FLOOR_EXTENT_M:g} m of the origin (fix its "
+                             "xformOps)")
     forward_local = quat_apply(up_axis_rotation(up_axis), np.array([0.0, 0.0, 1.0]))
     forward_world = _to_core_points(forward_local @ root_to_world[:3, :3], up_axis, 1.0)
     heading = float(yaw_of(forward_world))

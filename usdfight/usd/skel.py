@@ -468,4 +468,10 @@ def _animation_arrays(path, animation: UsdSkel.Animation, tokens: list[str],
         translations = translations_attr.Get(code)
         if translations is not None and len(translations) == len(anim_tokens):
             lpos[frame, skel_index] = np.asarray(translations, dtype=float)[anim_index]
+    bad = ~(np.isfinite(lrot).all(axis=(1, 2)) & np.isfinite(lpos).all(axis=(1, 2)))
+    if bad.any():
+        raise MalformedStage(f"{path}: SkelAnimation {animation.GetPath()} holds NaN or infinite "
+                             f"rotations or translations at time code {times[int(np.argmax(bad))]:g}"
+                             if times else f"{path}: SkelAnimation {animation.GetPath()} holds NaN "
+                             "or infinite rotations or translations; clean the take")
     return lrot, lpos

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from pxr import Sdf, Tf, Usd, UsdGeom
 
-from usdfight.errors import UnreadableFile
+from usdfight.errors import MalformedStage, UnreadableFile
 from usdfight.usd.schemas import ensure_registered
 
 log = logging.getLogger(__name__)
@@ -142,3 +142,24 @@ def attribute_value(prim: Usd.Prim, name: str, default=None):
         return default
     value = attribute.Get()
     return default if value is None else value
+
+
+def number_value(prim: Usd.Prim, name: str, default=None):
+    """The composed int or float of attribute ``name`` (or its schema fallback); ``default``
+    when it has none. Raises :class:`MalformedStage` naming the property when the strongest
+    opinion holds another type (a ``string fight:depth = "deep"``), so readers never turn a
+    wrongly typed value into a traceback."""
+    attribute = prim.GetAttribute(name)
+    value = attribute.Get() if attribute else None
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        stack = attribute.GetPropertyStack(Usd.TimeCode.Default())
+        authored = f" (authored as {stack[0].typeName})" if stack else ""
+        wanted = "a number"
+        definition = prim.GetPrimDefinition().GetSchemaAttributeSpec(name)
+        if definition:
+            wanted = f"{definition.typeName}, as the schema declares"
+        raise MalformedStage(f"{attribute.GetPath()}: holds {value!r}{authored}, not a number; "
+                             f"author it as {wanted}")
+    return value

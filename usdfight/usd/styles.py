@@ -16,6 +16,7 @@ from pxr import Usd
 from usdfight.errors import MalformedStage
 from usdfight.records import Style
 from usdfight.usd.schemas import ensure_registered
+from usdfight.usd.stage import number_value
 
 STYLE_ATTRIBUTES = {
     "w_theta": "fight:wTheta",
@@ -57,7 +58,7 @@ def read_style(prim: Usd.Prim) -> Style:
                              "FightStyle (point fight:style at a FightStyle prim)")
     values: dict = {}
     for field, attribute_name in STYLE_ATTRIBUTES.items():
-        value = prim.GetAttribute(attribute_name).Get()
+        value = number_value(prim, attribute_name)
         if value is None:
             raise MalformedStage(f"{prim.GetPath()}: {attribute_name} has no value or fallback "
                                  "(register the usdFight schemas or author the attribute)")

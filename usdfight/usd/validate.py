@@ -12,15 +12,18 @@ stage. :func:`validate_file` opens a file first; unreadable files raise
 from __future__ import annotations
 
 import logging
+import math
 import os
 from dataclasses import asdict, dataclass
 
 from pxr import Sdf, Usd, UsdSkel, UsdValidation
 
+from usdfight.errors import MalformedStage
 from usdfight.records import ALL_LABELS, ATTACK_LABELS, DEFENSE_LABELS, LABELS_BY_KIND
 from usdfight.usd.schemas import API_SCHEMAS, TYPED_SCHEMAS, registration_problem
 from usdfight.usd.stage import (
     missing_unit_metadata,
+    number_value,
     open_stage,
     quiet_usd_diagnostics,
     relationship_targets,
@@ -84,6 +87,16 @@ def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
                                 check=f"usdValidation:{error.GetName()}",
                                 message=f"{message} (fix what the USD validator describes)"))
     return sorted(problems, key=lambda p: (p.path, p.check, p.message))
+
+
+def _number(prim: Usd.Prim, name: str, problems: list[Problem]):
+    """The attribute's number, or ``None`` after recording a wrongValueType problem."""
+    try:
+        return number_value(prim, name)
+    except MalformedStage as exc:
+        path, _, message = str(exc).partition(": ")
+        problems.append(Problem(path, "wrongValueType", message))
+        return None
 
 
 def _fight_prims(stage: Usd.Stage, type_name: str) -> list[Usd.Prim]:
@@ -176,8 +189,8 @@ def _actions(stage: Usd.Stage) -> list[Problem]:
     problems = []
     for prim in _fight_prims(stage, "FightAction"):
         path = str(prim.GetPath())
-        start = prim.GetAttribute("fight:startFrame").Get()
-        end = prim.GetAttribute("fight:endFrame").Get()
+        start = _number(prim, "fight:startFrame", problems)
+        end = _number(prim, "fight:endFrame", problems)
         if start is not None and end is not None and end <= start:
             problems.append(Problem(path, "emptyAction",
                                     f"fight:endFrame {end} is not after fight:startFrame {start} "
@@ -239,11 +252,12 @@ def _counters(stage: Usd.Stage) -> list[Problem]:
                                             f"{attribute} has {label}, not a {kind} label "
                                             f"(use {', '.join(labels)})"))
         window = prim.GetAttribute("fight:window").Get()
-        if window is not None and window[0] > window[1]:
+        if (window is not None and not isinstance(window, str) and len(window) == 2
+                and window[0] > window[1]):
             problems.append(Problem(path, "counterWindow",
                                     f"fight:window ({window[0]:g}, {window[1]:g}) ends before it "
                                     "starts (author earliest, latest seconds)"))
-        effectiveness = prim.GetAttribute("fight:effectiveness").Get()
+        effectiveness = _number(prim, "fight:effectiveness", problems)
         if effectiveness is not None and not 0.0 <= effectiveness <= 1.0:
             problems.append(Problem(path, "counterEffectiveness",
                                     f"fight:effectiveness {effectiveness:g} is outside [0, 1] "
@@ -258,12 +272,16 @@ def _styles(stage: Usd.Stage) -> list[Problem]:
     for prim in _fight_prims(stage, "FightStyle"):
         path = str(prim.GetPath())
         for name in negatives:
-            value = prim.GetAttribute(name).Get()
+            value = _number(prim, name, problems)
+            if value is not None and not math.isfinite(value):
+                problems.append(Problem(path, "notFinite",
+                                        f"{name} is {value}, not a finite number (author a "
+                                        "finite value, 0 switches a term off)"))
             if value is not None and value < 0:
                 problems.append(Problem(path, "negativeWeight",
                                         f"{name} is {value:g}, negative (weights are >= 0; "
                                         "use 0 to switch a term off)"))
-        depth = prim.GetAttribute("fight:depth").Get()
+        depth = _number(prim, "fight:depth", problems)
         if depth is not None and depth < 1:
             problems.append(Problem(path, "depthTooSmall",
                                     f"fight:depth is {depth}, below 1 (search at least 1 ply; "
@@ -276,19 +294,19 @@ def _shots(stage: Usd.Stage) -> list[Problem]:
     problems = []
     for prim in _fight_prims(stage, "FightShot"):
         path = str(prim.GetPath())
-        start = prim.GetAttribute("fight:startFrame").Get()
-        end = prim.GetAttribute("fight:endFrame").Get()
+        start = _number(prim, "fight:startFrame", problems)
+        end = _number(prim, "fight:endFrame", problems)
         if start is not None and end is not None and end < start:
             problems.append(Problem(path, "emptyShot",
                                     f"fight:endFrame {end:g} is before fight:startFrame "
                                     f"{start:g} (set the last frame to solve, >= startFrame)"))
         for name in ("fight:groupingRadius", "fight:regroupInterval"):
-            value = prim.GetAttribute(name).Get()
-            if value is not None and value <= 0:
+            value = _number(prim, name, problems)
+            if value is not None and not value > 0:
                 problems.append(Problem(path, "shotSetting",
                                         f"{name} is {value:g}, not positive (use the fallback "
                                         "4 m and 2 s, or another positive value)"))
-        workers = prim.GetAttribute("fight:workers").Get()
+        workers = _number(prim, "fight:workers", problems)
         if workers is not None and workers < 0:
             problems.append(Problem(path, "shotSetting",
                                     f"fight:workers is {workers}, negative (0 uses every core)"))
