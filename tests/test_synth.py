@@ -114,7 +114,10 @@ def test_velocity_does_not_jump_at_action_boundaries(performer):
     clip, segments, gpos = _take(performer)
     velocity = np.gradient(gpos, axis=0) * clip.fps
     change = np.linalg.norm(np.diff(velocity, axis=0), axis=-1).max(axis=1)  # m/s per frame
-    boundaries = np.array([s["start"] for s in segments[1:]])
+    # Joins of authored actions are in double support (a runner's stride cuts lie inside
+    # its continuous running, where the swinging leg brakes hard; the bound below covers them).
+    contacts = clip.meta["contacts"]
+    boundaries = np.array([s["start"] for s in segments[1:] if contacts[s["start"]].all()])
     assert change[boundaries - 1].max() < 1.5  # 90 m/s^2: no step change of velocity
     assert change.max() < 12.0  # nowhere does a joint's velocity jump (a kick peaks ~9)
 

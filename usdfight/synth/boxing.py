@@ -475,7 +475,7 @@ class _Author:
         act = Act(0.0, [])
         hops = int(self.rng.integers(2, 5))
         period = self.slow(0.42)
-        swing = period * 0.72
+        swing = period - max(0.3 * period, 0.2)  # the set lasts a few frames at any rate
         foot = int(self.rng.integers(0, 2))
         for k in range(hops):
             start = k * period
@@ -483,7 +483,7 @@ class _Author:
             act.feet.append(FootMove((foot + k) % 2, start, swing,
                                      self.rng.normal(0.0, 0.015, 2), lift=lift))
             act.go_and_back(HIP, [0.0, 0.025, 0.0], start, swing * 0.5, 0.0, swing * 0.5)
-            end = start + swing + 0.5 * (period - swing) if k < hops - 1 else hops * period
+            end = start + swing + 0.4 * (period - swing) if k < hops - 1 else hops * period
             act.labels.append(Label(end, "transition", "guard",
                                     effector=FOOT_NAMES[(foot + k) % 2][:-7] + "Foot"))
         act.duration = hops * period
