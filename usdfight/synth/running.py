@@ -10,8 +10,10 @@ speeds of 3-4 m/s). In late stance the heel rises about the planted toe, so the 
 slides. Labels: ``run`` (start to the first stance after braking begins), ``stop`` (braking to the
 centre of the next standing hold), ``turnLeft``/``turnRight``, ``stepLeft``/``stepRight``,
 all ``transition`` with height and direction ``none``; effector the foot that moves first.
-Every boundary lies at the centre of a standing hold except the run/stop cut: a run has no
-double support, so that cut is at mid-stance of the first contact after braking begins.
+Every boundary lies at the centre of a standing hold except inside runs: a run has no double
+support, so it is cut at the centre of every support phase (one action per step, the paper's
+rule for running), ``run`` up to mid-stance of the first contact after braking begins and
+``stop`` after it.
 """
 
 from __future__ import annotations

@@ -66,7 +66,8 @@ def generate_take(performer: str, seconds: float, seed: int,
     Each segment is ``{"start", "end", "kind", "label", "height", "direction", "effector",
     "hit_frame"}`` in the vocabulary of ``usdfight.records``; segments tile the take, and
     every boundary lies at the centre of a double-support hold between actions (the runner's
-    run/stop cut excepted: it is at a mid-stance, as a run has no double support). The clip's
+    runs excepted: they are cut at the centre of each support phase, as a run has no double
+    support). The clip's
     ``meta["contacts"]`` is the ``(F, 2)`` bool schedule of planted left and right feet.
     """
     if performer not in PERFORMERS:
