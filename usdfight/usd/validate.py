@@ -16,7 +16,7 @@ import math
 import os
 from dataclasses import asdict, dataclass
 
-from pxr import Sdf, Usd, UsdSkel, UsdValidation
+from pxr import Sdf, Tf, Usd, UsdSkel, UsdValidation
 
 from usdfight.errors import MalformedStage
 from usdfight.records import ALL_LABELS, ATTACK_LABELS, DEFENSE_LABELS, LABELS_BY_KIND
@@ -27,6 +27,7 @@ from usdfight.usd.stage import (
     open_stage,
     quiet_usd_diagnostics,
     relationship_targets,
+    tf_message,
 )
 from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
@@ -70,8 +71,12 @@ class Problem:
 def usd_validation_problems(stage: Usd.Stage) -> list[Problem]:
     """Every error (not warning) ``pxr.UsdValidation``'s registered validators find on ``stage``."""
     validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
-    with quiet_usd_diagnostics():
-        errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    try:
+        with quiet_usd_diagnostics():
+            errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    except Tf.ErrorException as exc:  # a validator that cannot read the layer (changed on disk)
+        return [Problem("/", "usdValidation:failed", f"pxr.UsdValidation could not run "
+                        f"({tf_message(exc)}); check the file is complete and readable")]
     problems = []
     for error in errors:
         if error.GetType() != UsdValidation.ValidationErrorType.Error:
