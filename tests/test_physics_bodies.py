@@ -143,3 +143,42 @@ def test_cmu_body_has_the_documented_parts_and_sensible_sizes():
     assert MIN_HEAD_RADIUS <= radius["head"] < 0.13
     assert 0.04 <= radius["forearm"] < radius["thigh"] < 0.1
     assert "other" not in body.part
+
+
+def test_fighter_bodies_take_each_fighters_radius_overrides_held_to_the_floors():
+    from usdfight.physics.bodies import fighter_bodies
+    from usdfight.records import Fighter, FighterMotion, Style
+
+    skeleton, joints = tiny_skeleton()
+    still = np.tile([0.0, 0.0, 0.0, 1.0], (1, skeleton.joint_count, 1))
+    motions = [FighterMotion(p, skeleton, joints, still, skeleton.offsets[None]) for p in ("/A", "/B")]
+    fighters = [Fighter("/A", "lib", Style("s"), "red", (0.0, 0.0), 0.0,
+                        body_radii=(("head", 0.15), ("forearm", 0.01)))]
+    custom, plain = fighter_bodies(motions, fighters)
+    head = [s for s, p in enumerate(custom.part) if p == "head"]
+    forearm = [s for s, p in enumerate(custom.part) if p == "forearm"]
+    assert np.allclose(custom.radius[head], 0.15)
+    assert np.allclose(custom.radius[forearm], MIN_LIMB_RADIUS)
+    assert np.allclose(plain.radius, body_capsules(skeleton, joints).radius)
+
+
+def test_shot_reads_body_radii_in_metres_and_rejects_unpaired_lists():
+    from pxr import Usd, Vt
+
+    from usdfight.errors import MalformedStage
+    from usdfight.usd.schemas import ensure_registered
+    from usdfight.usd.shot import _body_radii
+
+    ensure_registered()
+    stage = Usd.Stage.CreateInMemory()
+    prim = stage.DefinePrim("/Red", "SkelRoot")
+    prim.ApplyAPI("FightAvatarAPI")
+    assert _body_radii(prim, 0.01) == ()
+    prim.GetAttribute("fight:bodyParts").Set(Vt.TokenArray(["head", "torso"]))
+    prim.GetAttribute("fight:bodyRadii").Set(Vt.FloatArray([12.0, 20.0]))
+    radii = dict(_body_radii(prim, 0.01))
+    assert radii.keys() == {"head", "torso"}
+    assert radii["head"] == pytest.approx(0.12) and radii["torso"] == pytest.approx(0.20)
+    prim.GetAttribute("fight:bodyRadii").Set(Vt.FloatArray([12.0]))
+    with pytest.raises(MalformedStage, match="one radius per part"):
+        _body_radii(prim, 0.01)
