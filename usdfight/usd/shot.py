@@ -37,7 +37,13 @@ from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLar
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
 from usdfight.records import Fighter, MotionLibrary, Style
 from usdfight.usd.skel import up_axis_rotation
-from usdfight.usd.stage import missing_unit_metadata, number_value, open_stage, stage_units
+from usdfight.usd.stage import (
+    missing_unit_metadata,
+    number_value,
+    open_stage,
+    relationship_targets,
+    stage_units,
+)
 from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
 log = logging.getLogger(__name__)
@@ -147,6 +153,10 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
     path = Path(path)
     stage = open_stage(path)
     missing = missing_unit_metadata(stage)
+    if "metersPerUnit" in missing:
+        # USD falls back to centimetres, which silently shrinks a metre-authored layout 100x.
+        raise MalformedStage(f"{path}: the root layer does not author metersPerUnit; add "
+                             "'metersPerUnit = 1' (or 0.01 for centimetres) to its metadata")
     if missing:
         log.warning("%s does not author %s; USD's fallbacks are used", path, ", ".join(missing))
     up_axis, metres_per_unit, time_codes_per_second = stage_units(stage)
@@ -306,8 +316,7 @@ def _fighter_prims(stage: Usd.Stage, shot_prim: Usd.Prim | None, path: Path) -> 
 def _targets(prim: Usd.Prim | None, name: str) -> list:
     if prim is None:
         return []
-    relationship = prim.GetRelationship(name)
-    return list(relationship.GetForwardedTargets()) if relationship else []
+    return relationship_targets(prim, name)
 
 
 def _single_target(prim: Usd.Prim, name: str, type_name: str, where, required: bool) -> str:

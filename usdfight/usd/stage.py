@@ -132,7 +132,13 @@ def relationship_targets(prim: Usd.Prim, name: str) -> list[Sdf.Path]:
     relationship = prim.GetRelationship(name)
     if not relationship:
         return []
-    return list(relationship.GetForwardedTargets())
+    try:
+        return list(relationship.GetForwardedTargets())
+    except Tf.ErrorException as exc:
+        # Composition can disagree with the schema (a layer authoring the name as an attribute).
+        raise MalformedStage(f"{prim.GetPath()}.{name}: cannot read its targets "
+                             f"({tf_message(exc)}); author it as a relationship "
+                             f"('rel {name} = </Target>')") from None
 
 
 def attribute_value(prim: Usd.Prim, name: str, default=None):
