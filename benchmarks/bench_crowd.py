@@ -173,13 +173,16 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.large:
         large = brawl_fighters(args.large, libraries, args.depth)
-        _, wall_large, _, memory_large = timed_solve(large, libraries, settings, workers=2)
+        _, wall_large, cpu_large, memory_large = timed_solve(large, libraries, settings,
+                                                             workers=2)
         print(f"  {args.large} fighters, 2 workers: {wall_large:.1f} s", flush=True)
         rows += [
             (f"wall, {args.large} fighters, 2 workers", f"{wall_large:.1f} s", ""),
             (f"cost ratio {args.large} / {args.fighters} fighters",
              f"{wall_large / wall_two:.2f}",
              "<= 2.2" if args.large == 2 * args.fighters else ""),
+            (f"CPU s ratio {args.large} / {args.fighters} fighters (2 workers)",
+             f"{cpu_large / cpu_two:.2f}", "load-independent cost growth"),
             (f"peak memory, {args.large} fighters, 2 workers", f"{memory_large / 2**30:.2f} GB",
              "< 4 GB"),
         ]
