@@ -49,15 +49,16 @@ MIN_START_DISTANCE = 0.3
 _TABLE_CACHE: dict = {}
 
 
-def _table(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> ActionTable:
+def _table(fighter: Fighter, libraries: dict[str, MotionLibrary],
+           need_reactions: bool = True) -> ActionTable:
     """The fighter's action table, measured once per (library, reaction library) objects."""
     own = libraries[fighter.library]
     borrowed = libraries.get(fighter.reaction_library)
-    key = (id(own), len(own.actions), id(borrowed), fighter.path)
+    key = (id(own), len(own.actions), id(borrowed), fighter.path, need_reactions)
     entry = _TABLE_CACHE.get(key)
     if entry is not None and entry[0] is own and entry[1] is borrowed:
         return entry[2]
-    table = build_action_table(fighter, libraries)
+    table = build_action_table(fighter, libraries, need_reactions)
     if len(_TABLE_CACHE) > 64:
         _TABLE_CACHE.clear()
     _TABLE_CACHE[key] = (own, borrowed, table)
@@ -157,11 +158,12 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
                  frame_count: int, fps: float, beam: int | None = None) -> Context:
     """Validate the inputs and build the search context (tables, counters, teams, horizon)."""
     _validate(fighters, libraries, frame_count, fps)
-    tables = [_table(f, libraries) for f in fighters]
     # A chase (paper Table 1): some fighter cannot score by hitting (its damage-given weights
-    # are zero): it is a runaway, the others chase it, and catching replaces hitting.
+    # are zero): it is a runaway, the others chase it, and catching replaces hitting, so
+    # nobody needs hit reactions.
     runaways = [f.style.wd_plus_short == 0 and f.style.wd_plus_long == 0 for f in fighters]
     chase = any(runaways)
+    tables = [_table(f, libraries, need_reactions=not chase) for f in fighters]
     if not chase:
         for fighter, table in zip(fighters, tables):
             if not table.has_attacks:

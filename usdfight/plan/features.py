@@ -180,11 +180,13 @@ def _reaction_classes(actions: list[Action], reactions: np.ndarray) -> tuple[np.
     return height, strength
 
 
-def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary]) -> ActionTable:
+def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
+                       need_reactions: bool = True) -> ActionTable:
     """Measure every action ``fighter`` may launch into an :class:`ActionTable`.
 
     Reactions come from the fighter's own library, or from its reaction library when its own
-    has none; with neither, :class:`EmptyLibrary` names the fighter.
+    has none; with neither, :class:`EmptyLibrary` names the fighter (unless
+    ``need_reactions`` is false, as in a chase, where nobody is struck).
     """
     own = libraries[fighter.library]
     sources = [(fighter.library, i) for i in range(len(own.actions))]
@@ -192,12 +194,13 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary]) ->
     own_count = len(actions)
     if not any(a.kind == "reaction" and a.label != "getUp" for a in own.actions):
         borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
-        if borrowed is None or not any(a.kind == "reaction" for a in borrowed.actions):
+        if (borrowed is None or not any(a.kind == "reaction" for a in borrowed.actions)) \
+                and need_reactions:
             raise EmptyLibrary(
                 f"{fighter.path}: library {fighter.library!r} has no hit reactions and no "
                 "reaction library with reactions is bound; bind one with "
                 "fight:reactionLibrary on its FightAvatarAPI")
-        for i, action in enumerate(borrowed.actions):
+        for i, action in enumerate(borrowed.actions if borrowed is not None else ()):
             if action.kind == "reaction":
                 sources.append((fighter.reaction_library, i))
                 actions.append(action)
