@@ -1,9 +1,13 @@
 """Property-based tests (hypothesis): mutated BVH files and mutated shot stages never make
-the readers raise anything but the project's own errors (``UsdFightError`` subclasses)."""
+the readers raise anything but the project's own errors (``UsdFightError`` subclasses).
+
+The examples are derandomized so CI is reproducible; to explore new ones, run with
+``USDFIGHT_HYPOTHESIS_RANDOM=1``."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import tempfile
 from pathlib import Path
 
@@ -66,7 +70,8 @@ def _write(name: str, data: bytes) -> Path:
     return path
 
 
-@settings(max_examples=1500, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=1500, deadline=None, derandomize=not os.environ.get("USDFIGHT_HYPOTHESIS_RANDOM"),
+          suppress_health_check=list(HealthCheck))
 @given(mutated(GOOD_BVH))
 def test_mutated_bvh_reads_or_raises_only_project_errors(data):
     path = _write("take.bvh", data)
@@ -77,7 +82,8 @@ def test_mutated_bvh_reads_or_raises_only_project_errors(data):
     assert clip.frame_count >= 1 and clip.lrot.shape[1] == clip.skeleton.joint_count
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=60, deadline=None, derandomize=not os.environ.get("USDFIGHT_HYPOTHESIS_RANDOM"),
+          suppress_health_check=list(HealthCheck))
 @given(st.binary(max_size=600))
 def test_random_bytes_as_bvh_raise_only_project_errors(data):
     try:
@@ -89,7 +95,8 @@ def test_random_bytes_as_bvh_raise_only_project_errors(data):
 _COUNT = [0]
 
 
-@settings(max_examples=500, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=500, deadline=None, derandomize=not os.environ.get("USDFIGHT_HYPOTHESIS_RANDOM"),
+          suppress_health_check=list(HealthCheck))
 @given(mutated(GOOD_SHOT))
 def test_mutated_shot_validates_and_reads_or_raises_only_project_errors(data):
     _COUNT[0] += 1  # a new name each time: USD keeps layers it has opened by identifier

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Tf, Usd, UsdGeom, UsdSkel
 
 from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
@@ -43,6 +43,7 @@ from usdfight.usd.stage import (
     open_stage,
     relationship_targets,
     stage_units,
+    tf_message,
 )
 from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
@@ -185,7 +186,11 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
         for key in (library, reaction):
             if key and key not in library_paths:
                 library_paths.append(key)
-        root_to_world = np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=float)
+        try:
+            root_to_world = np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=float)
+        except Tf.ErrorException as exc:
+            raise MalformedStage(f"{where}: its transform cannot be computed "
+                                 f"({tf_message(exc)}); fix its xformOp values") from None
         position, heading = _floor_placement(root_to_world, up_axis, metres_per_unit, where)
         team = str(prim.GetAttribute("fight:team").Get() or "")
         opponents = tuple(str(p) for p in _targets(prim, "fight:opponents"))
