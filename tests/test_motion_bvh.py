@@ -112,3 +112,11 @@ def test_clip_slice_keeps_skeleton_and_rate():
     clip = Clip(skeleton, np.tile([0, 0, 0, 1.0], (10, 1, 1)), np.zeros((10, 1, 3)), 24.0)
     part = clip.slice(2, 5)
     assert part.frame_count == 3 and part.fps == 24.0 and part.skeleton is skeleton
+
+
+def test_a_repeated_rotation_axis_is_refused_with_the_line(tmp_path):
+    path = tmp_path / "bad.bvh"
+    path.write_text(TINY.replace("Zrotation Xrotation Yrotation\n\t\tEnd",
+                                 "Zrotation Xrotation Xrotation\n\t\tEnd"))
+    with pytest.raises(MalformedBvh, match=r"bad.bvh:\d+: joint 'Chest' needs one each"):
+        read_bvh(path)

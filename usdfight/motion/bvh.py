@@ -132,8 +132,13 @@ def read_bvh(path: str | os.PathLike, units_to_metres: float | None = None) -> C
             if channel not in _ROTATION_CHANNELS and channel not in _POSITION_CHANNELS:
                 raise tokens.fail(f"unknown channel '{channel}' on joint '{name}'; expected "
                                   "Xposition, Yposition, Zposition, Xrotation, Yrotation, Zrotation")
-        if sum(c in _ROTATION_CHANNELS for c in joint_channels) != 3:
-            raise tokens.fail(f"joint '{name}' needs exactly three rotation channels")
+        rotations = [c for c in joint_channels if c in _ROTATION_CHANNELS]
+        if sorted(rotations) != sorted(_ROTATION_CHANNELS):
+            raise tokens.fail(f"joint '{name}' needs one each of Xrotation, Yrotation and "
+                              f"Zrotation, found {' '.join(rotations) or 'none'}")
+        positions = [c for c in joint_channels if c in _POSITION_CHANNELS]
+        if len(set(positions)) != len(positions):
+            raise tokens.fail(f"joint '{name}' repeats a position channel")
         channels.append(joint_channels)
         while True:
             word = tokens.next("'JOINT', 'End Site' or '}'")
