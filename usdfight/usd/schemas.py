@@ -159,9 +159,10 @@ def generate(destination: str | os.PathLike, source: str | os.PathLike | None = 
     source = Path(source) if source is not None else _source_folder()
     destination = Path(destination)
     destination.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(source / "schema.usda", destination / "schema.usda")
-    if (source / "plugInfo.json").is_file():
-        shutil.copyfile(source / "plugInfo.json", destination / "plugInfo.json")
+    if source.resolve() != destination.resolve():  # regenerating in place needs no copy
+        shutil.copyfile(source / "schema.usda", destination / "schema.usda")
+        if (source / "plugInfo.json").is_file():
+            shutil.copyfile(source / "plugInfo.json", destination / "plugInfo.json")
     generator = Path(Usd.__file__).resolve().parent / "usdGenSchema.py"
     run = subprocess.run([sys.executable, str(generator), "schema.usda", "."], cwd=destination,
                          capture_output=True, text=True, check=False)
