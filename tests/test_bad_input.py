@@ -37,11 +37,7 @@ VALIDATE_MAY_PASS = {
     "usd_library_empty_graph.usda", "usd_library_without_attacks.usda",
     "usd_nan_position.usda", "usd_no_fighters.usda", "usd_overlapping_fighters.usda"}
 """Faults in skeleton data, placement or the planner's budget, which validate does not check."""
-KNOWN_FAILURES = {
-    ("bvh_static_short.bvh", "ingest"):
-        "usdfight/analysis (not ours to edit): a 40-frame (0.65 s) static take is accepted and "
-        "written as a one-action idle library although a take needs at least a second",
-}
+KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 
 def argv_for(verb: str, source, out) -> list[str]:

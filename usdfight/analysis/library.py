@@ -24,15 +24,19 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str, float], None]
 """``progress(step, share_done)`` callback, share in [0, 1]."""
+MIN_TAKE_SECONDS = 1.0
+"""Shortest take the analysis accepts: a few of the shortest actions (0.35 s) and their
+double-support phases."""
 LONG_TAKE_SEGMENTS = 200
 """Takes with at least this many segments report classification progress as it goes."""
 
 
 def _check_clip(clip: Clip) -> None:
     """Raise :class:`BadInput` for clips the analysis cannot use."""
-    if clip.frame_count < 2:
-        raise BadInput(f"{clip.name or 'take'}: has {clip.frame_count} frame(s); a take needs "
-                       "at least a second of capture")
+    if clip.frame_count < 2 or clip.duration < MIN_TAKE_SECONDS:
+        raise BadInput(f"{clip.name or 'take'}: holds {clip.duration:.2f} s of capture "
+                       f"({clip.frame_count} frames); a take needs at least "
+                       f"{MIN_TAKE_SECONDS:g} s to be cut into actions")
     if not (np.all(np.isfinite(clip.lrot)) and np.all(np.isfinite(clip.lpos))):
         raise BadInput(f"{clip.name or 'take'}: holds NaN or infinite values; re-export the take")
     if not np.isfinite(clip.fps) or clip.fps <= 0:
@@ -62,6 +66,7 @@ def build_library(clips: list[Clip], name: str, performer: str,
     if not clips:
         raise BadInput("no takes given; pass at least one BVH or USD take")
     skeleton = clips[0].skeleton
+    joints = detect_joints(skeleton, joint_overrides)  # a skeleton without feet says so first
     for clip in clips:
         _check_clip(clip)
         if clip.skeleton.names != skeleton.names:
@@ -71,7 +76,6 @@ def build_library(clips: list[Clip], name: str, performer: str,
             raise BadInput(f"{clip.name}: {clip.fps} fps differs from {clips[0].name}'s "
                            f"{clips[0].fps} fps; resample the takes to one frame rate")
     fps = float(clips[0].fps)
-    joints = detect_joints(skeleton, joint_overrides)
     # Footwork moves the legs between punches; the guard is judged on the upper body.
     upper = upper_body(skeleton, joints)
     say = progress or (lambda step, share: None)
