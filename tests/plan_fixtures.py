@@ -79,8 +79,8 @@ def library(name: str = "boxer", speed: float = 1.0, with_reactions: bool = True
         for spec in specs:
             (_, kind, label, frames, dx, dz, turn, height, direction, rng, effector,
              hit, protect) = spec
-            frames = max(int(round(frames / speed)), 4)
-            hit_frame = int(round(hit / speed)) if hit >= 0 else -1
+            frames = max(round(frames / speed), 4)
+            hit_frame = round(hit / speed) if hit >= 0 else -1
             s = np.linspace(0.0, 1.0, frames + 1)
             smooth = s * s * (3 - 2 * s)
             for i, si in enumerate(s[:-1]):

@@ -41,7 +41,7 @@ def test_motions_cover_every_frame_and_events_are_sorted(bout):
 def test_every_hit_is_followed_by_a_forced_reaction_of_the_struck_fighter(bout):
     for hit in (e for e in bout.events if e.kind == "hit"):
         motion = next(m for m in bout.motions if m.fighter == hit.target)
-        frame = int(round(hit.time * bout.fps))
+        frame = round(hit.time * bout.fps)
         forced = [launch for launch in motion.launches if launch.forced and launch.frame == frame]
         assert forced, f"no reaction at frame {frame}"
 
@@ -141,8 +141,8 @@ def test_two_chasers_and_a_runaway_share_one_tree_and_a_catch_ends_the_chase():
     runner = pf.library("runner")
     runner.actions[:] = [a for a in runner.actions if a.kind != "attack"]
     libraries = {"runner": runner}
-    chaser = dict(library="runner", r_d=0.1, wd_minus=0.0, depth=2)
-    runaway = dict(library="runner", r_d=3.0, wd_plus_short=0.0, wd_plus_long=0.0, depth=2)
+    chaser = {"library": "runner", "r_d": 0.1, "wd_minus": 0.0, "depth": 2}
+    runaway = {"library": "runner", "r_d": 3.0, "wd_plus_short": 0.0, "wd_plus_long": 0.0, "depth": 2}
     fighters = [pf.fighter("/Shot/C1", (-0.6, 0.0), np.pi / 2, team="chasers", **chaser),
                 pf.fighter("/Shot/C2", (0.0, -0.6), 0.0, team="chasers", **chaser),
                 pf.fighter("/Shot/R", (0.0, 0.0), 0.0, team="runaway", **runaway)]
@@ -152,7 +152,7 @@ def test_two_chasers_and_a_runaway_share_one_tree_and_a_catch_ends_the_chase():
     if caught:
         assert caught[0].target == "/Shot/R"
         assert max(launch.frame for m in result.motions for launch in m.launches) <= \
-            int(round(caught[0].time * 30.0)) + 1
+            round(caught[0].time * 30.0) + 1
 
 
 def test_progress_is_reported_in_frames_planned(libraries):
@@ -160,3 +160,38 @@ def test_progress_is_reported_in_frames_planned(libraries):
     seen: list[int] = []
     solve_bout([a, b], libraries, 90, 30.0, seed=0, progress=seen.append)
     assert seen and seen == sorted(seen) and 0 <= seen[-1] < 90
+
+
+def _continue(first, fighters):
+    """The fighters placed where ``first`` left them, with its end states."""
+    states = first.stats["end_states"]
+    return [dataclasses.replace(f, position=tuple(states[f.path]["position"]),
+                                heading=states[f.path]["heading"]) for f in fighters], states
+
+
+@pytest.mark.parametrize("span", [77, 90])
+def test_a_bout_cut_in_two_windows_launches_what_one_bout_launches(libraries, span):
+    """The cut falls inside a step (77) and inside a hit reaction (90)."""
+    import pickle
+
+    a, b = pf.facing_pair(1.2, depth_a=3, depth_b=2)
+    whole = solve_bout([a, b], libraries, 2 * span + 1, 30.0, seed=5)
+    first = solve_bout([a, b], libraries, span + 1, 30.0, seed=5, search_frames=2 * span + 1)
+    placed, states = _continue(first, [a, b])
+    assert pickle.loads(pickle.dumps(states)) == states
+    second = solve_bout(placed, libraries, span + 1, 30.0, seed=5, initial_states=states)
+    for one, early, late in zip(whole.motions, first.motions, second.motions):
+        joined = [(x.frame, x.action, x.forced) for x in early.launches] + [
+            (x.frame + span, x.action, x.forced) for x in late.launches]
+        assert [(x.frame, x.action, x.forced) for x in one.launches] == joined
+    hits = [(round(e.time, 6), e.actor, round(e.damage, 6)) for e in whole.events
+            if e.kind == "hit"]
+    split = [(round(e.time, 6), e.actor, round(e.damage, 6)) for e in first.events
+             if e.kind == "hit"] + [(round(e.time + span / 30.0, 6), e.actor, round(e.damage, 6))
+                                    for e in second.events if e.kind == "hit"]
+    assert hits and hits == split
+    assert all(m.launches for m in second.motions)
+    ends = whole.stats["end_states"]
+    for path, state in second.stats["end_states"].items():
+        assert state["action"] == ends[path]["action"]
+        assert state["damage_given"] == pytest.approx(ends[path]["damage_given"])

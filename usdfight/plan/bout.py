@@ -15,6 +15,7 @@ import logging
 import math
 import zlib
 from collections import Counter as Tally
+from collections import OrderedDict
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from usdfight.plan.search import (
     Stats,
     child,
     expand,
+    position_at,
 )
 from usdfight.plan.synthesis import Segment, synthesize
 from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
@@ -46,34 +48,56 @@ library has ``b`` of several hundred, so depth 4 is out of reach without it."""
 MIN_START_DISTANCE = 0.3
 """Fighters starting closer than this overlap, metres."""
 
-_TABLE_CACHE: dict = {}
+CACHE_ENTRIES = 256
+"""Action tables (and as many counter matrices) kept between bouts: a crowd solves one
+bout per group and window, all over the same few libraries, so entries are reused."""
+
+_TABLE_CACHE: OrderedDict = OrderedDict()
+_COUNTER_CACHE: OrderedDict = OrderedDict()
+
+
+def _remember(cache: OrderedDict, key, entry) -> None:
+    """Store ``entry`` as the most recent of a least-recently-used cache."""
+    cache[key] = entry
+    cache.move_to_end(key)
+    while len(cache) > CACHE_ENTRIES:
+        cache.popitem(last=False)
 
 
 def _table(fighter: Fighter, libraries: dict[str, MotionLibrary],
            need_reactions: bool = True) -> ActionTable:
-    """The fighter's action table, measured once per (library, reaction library) objects."""
+    """The fighter's action table, measured once per (library, reaction library) objects.
+
+    The table depends only on the two libraries (their keys name the sources) and on
+    whether reactions are needed, so fighters sharing them share one table object (its
+    ``fighter`` field names the first of them, a label only); that also keeps the counter
+    matrices, cached per pair of tables, valid from one bout to the next.
+    """
     own = libraries[fighter.library]
-    borrowed = libraries.get(fighter.reaction_library)
-    key = (id(own), len(own.actions), id(borrowed), fighter.path, need_reactions)
+    borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
+    key = (fighter.library, id(own), len(own.actions), fighter.reaction_library, id(borrowed),
+           need_reactions)
     entry = _TABLE_CACHE.get(key)
     if entry is not None and entry[0] is own and entry[1] is borrowed:
+        _TABLE_CACHE.move_to_end(key)
         return entry[2]
     table = build_action_table(fighter, libraries, need_reactions)
-    if len(_TABLE_CACHE) > 64:
-        _TABLE_CACHE.clear()
-    _TABLE_CACHE[key] = (own, borrowed, table)
+    _remember(_TABLE_CACHE, key, (own, borrowed, table))
     return table
 
 
 def _counters(attacker: ActionTable, defender: ActionTable,
               libraries: dict[str, MotionLibrary]):
     """The counter matrix between two tables, computed once per pair of table objects."""
-    key = ("counters", id(attacker), id(defender))
-    entry = _TABLE_CACHE.get(key)
-    if entry is not None and entry[0] is attacker and entry[1] is defender:
-        return entry[2]
+    home = defender.sources[0][0]
+    key = (id(attacker), id(defender), id(libraries.get(home)))
+    entry = _COUNTER_CACHE.get(key)
+    if entry is not None and entry[0] is attacker and entry[1] is defender \
+            and entry[2] is libraries.get(home):
+        _COUNTER_CACHE.move_to_end(key)
+        return entry[3]
     matrix = counter_matrix(attacker, defender, libraries)
-    _TABLE_CACHE[key] = (attacker, defender, matrix)
+    _remember(_COUNTER_CACHE, key, (attacker, defender, libraries.get(home), matrix))
     return matrix
 
 
@@ -127,6 +151,76 @@ def _start_avatar(table: ActionTable, fighter: Fighter) -> Avatar:
     return Avatar(x, z, heading, action, -duration, 0.0)
 
 
+def _action_index(table: ActionTable, name: str, library: str, fighter: Fighter) -> int:
+    """Index in ``table`` of the action called ``name`` from ``library``."""
+    for i, (key, _) in enumerate(table.sources):
+        if key == library and table.actions[i].name == name:
+            return i
+    raise BadInput(f"{fighter.path}: initial state names action {name!r} of library "
+                   f"{library!r}, which the fighter's libraries lack; solve the window again")
+
+
+def _continued_avatar(table: ActionTable, fighter: Fighter, initial: dict,
+                      paths: list[str]) -> Avatar:
+    """The avatar of a fighter continuing an action in progress (see :func:`solve_bout`).
+
+    The fighter's position and heading are where its hips are now, ``initial["elapsed"]``
+    seconds into the action; the launch pose is backed out with the same sampled hips path
+    the search reads (:func:`usdfight.plan.search.position_at`), so positions agree.
+    """
+    action = _action_index(table, initial["action"], initial["library"], fighter)
+    elapsed = float(initial["elapsed"])
+    frac = min(max(elapsed / float(table.duration[action]), 0.0), 1.0)
+    bx, bz = table.hips_path[action, round(frac * (len(table.hips_path[action]) - 1))]
+    heading = fighter.heading - float(table.turn[action]) * frac
+    cos, sin = math.cos(heading), math.sin(heading)
+    x = fighter.position[0] - (bx * cos + bz * sin)
+    z = fighter.position[1] - (-bx * sin + bz * cos)
+    forced = initial.get("forced")
+    pending = initial.get("pending_hit")
+    target = initial.get("target") or ""
+    return Avatar(float(x), float(z), heading, action, -elapsed,
+                  max(float(initial["remaining"]), 0.0),
+                  hit=math.inf if pending is None else float(pending),
+                  target=paths.index(target) if target in paths else -1,
+                  forced=-1 if not forced else _action_index(table, forced[0], forced[1], fighter),
+                  checkpoint=int(initial.get("checkpoint", 0)),
+                  reacting=bool(initial.get("reacting", False)))
+
+
+def _end_state(table: ActionTable, avatar: Avatar, horizon: float, fps: float, paths: list[str],
+               history: list[tuple[float, int]], carried: list[dict], damage: tuple[float, float],
+               reacting_labels=("knockdown",)) -> dict:
+    """Plain (picklable) end state of one fighter at ``horizon`` (see :func:`solve_bout`)."""
+    now = min(horizon, avatar.end)
+    x, z, heading = position_at(table, avatar, float(now))
+    library, _ = table.sources[avatar.action]
+    elapsed = now - avatar.start
+    forced = None
+    if avatar.forced >= 0:
+        forced = [table.actions[avatar.forced].name, table.sources[avatar.forced][0]]
+    return {
+        "action": table.actions[avatar.action].name,
+        "library": library,
+        "elapsed": float(elapsed),
+        "frames_elapsed": float(elapsed * fps),
+        "remaining": float(max(avatar.end - horizon, 0.0)),
+        "position": [float(x), float(z)],
+        "heading": float(heading),
+        "pending_hit": None if avatar.hit == math.inf else float(avatar.hit - horizon),
+        "target": paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
+        "forced": forced,
+        "reacting": bool(avatar.reacting),
+        "knocked_down": table.actions[avatar.action].label in reacting_labels,
+        "checkpoint": int(avatar.checkpoint),
+        "damage_given": float(damage[0]),
+        "damage_taken": float(damage[1]),
+        "launches": [[table.actions[a].name, table.sources[a][0], float(t - horizon)]
+                     for t, a in history if t > horizon - REPETITION_WINDOW],
+        "pending_events": carried,
+    }
+
+
 def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
            rng: np.random.Generator) -> int:
     """Index of the root choice: the best (ties to the lowest action), or sampled by temperature.
@@ -155,8 +249,13 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
 
 
 def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
-                 frame_count: int, fps: float, beam: int | None = None) -> Context:
-    """Validate the inputs and build the search context (tables, counters, teams, horizon)."""
+                 frame_count: int, fps: float, beam: int | None = None,
+                 search_frames: int | None = None) -> Context:
+    """Validate the inputs and build the search context (tables, counters, teams, horizon).
+
+    ``search_frames`` (default ``frame_count``) is how long the search believes the bout
+    lasts: nodes from its last frame on are leaves.
+    """
     _validate(fighters, libraries, frame_count, fps)
     # A chase (paper Table 1): some fighter cannot score by hitting (its damage-given weights
     # are zero): it is a runaway, the others chase it, and catching replaces hitting, so
@@ -186,7 +285,8 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
         for j in opponents[i]:
             counters[(i, j)] = _counters(tables[i], tables[j], libraries)
             counters[(j, i)] = _counters(tables[j], tables[i], libraries)
-    horizon = (frame_count - 1) / fps if frame_count > 1 else 1.0 / fps
+    frames = max(frame_count, search_frames or 0)
+    horizon = (frames - 1) / fps if frames > 1 else 1.0 / fps
     ctx = Context(paths=paths, tables=tables, styles=[f.style for f in fighters],
                   teams=[f.team for f in fighters], counters=counters, horizon=horizon,
                   opponents=opponents,
@@ -201,7 +301,9 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
 def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
                fps: float, seed: int, budget_nodes: int | None = None,
                beam: int | None = DEFAULT_BEAM,
-               decision_log: list | None = None, progress=None) -> BoutResult:
+               decision_log: list | None = None, progress=None,
+               initial_states: dict[str, dict] | None = None,
+               search_frames: int | None = None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -215,16 +317,57 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     ``decision_log`` list, every search appends ``(chooser, state, root uses)`` so a
     benchmark can replay the very same decisions. ``progress`` (a callable taking the
     number of frames planned so far) is called after every decision instant.
+
+    Windows (a crowd solve): ``stats["end_states"]`` maps every fighter's path to its state
+    at the last frame, in plain picklable values: the action in progress (``action`` name,
+    ``library`` key, ``elapsed`` seconds and ``frames_elapsed``, ``remaining`` seconds, cut
+    short when a hit interrupts it), its hips ``position`` (x, z) and ``heading`` there, a
+    still unresolved impact (``pending_hit`` seconds from the last frame, ``target`` path),
+    the ``forced`` next action ([name, library] of a reaction or get-up, or None),
+    ``reacting`` and ``knocked_down`` flags, the path ``checkpoint`` index, ``damage_given``
+    and ``damage_taken`` so far (this bout plus any initial state), the ``launches`` of the
+    last 10 s ([name, library, seconds from the last frame], negative) and the
+    ``pending_events`` resolved in this bout but falling after its last frame. Passing that
+    dict as ``initial_states`` of the next window (which starts ON that last frame, with each
+    fighter's ``position`` and ``heading`` set to the state's, or to where the crowd moved
+    it) continues every action where it was, counts the recent launches against repetition,
+    and emits the pending events. ``search_frames`` (default ``frame_count``) is how long the
+    search believes the bout lasts: a window that is not the shot's last passes the frames
+    left in the shot, so its last decisions look past the window as one bout would. With
+    both, ``0..2T`` in one bout and ``0..T`` then ``T..2T`` launch the same actions at the
+    same frames at temperature 0 (tests/test_plan_bout.py); what differs is the first
+    blend of the second window (the previous action is not replayed) and, at temperature
+    above zero, the random draws (each bout seeds its generators afresh).
     """
-    ctx = make_context(fighters, libraries, frame_count, fps, beam=beam)
+    ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
+                       search_frames=search_frames)
     tables = ctx.tables
     paths = ctx.paths
-    horizon = ctx.horizon
+    horizon = (frame_count - 1) / fps if frame_count > 1 else 1.0 / fps
+    initial_states = initial_states or {}
     rngs = [np.random.default_rng([seed & 0xFFFFFFFF, zlib.crc32(p.encode())]) for p in paths]
-    avatars = tuple(_start_avatar(t, f) for t, f in zip(tables, fighters))
+    avatars = tuple(_continued_avatar(t, f, initial_states[f.path], paths)
+                    if f.path in initial_states else _start_avatar(t, f)
+                    for t, f in zip(tables, fighters))
     state = State(avatars, tuple(() for _ in fighters))
     history: list[list[tuple[float, int]]] = [[] for _ in fighters]
     segments: list[list[list]] = [[] for _ in fighters]
+    carried_events: list[Event] = []
+    for i, fighter in enumerate(fighters):
+        initial = initial_states.get(fighter.path)
+        if initial is None:
+            continue
+        for name, library, time in initial.get("launches", ()):
+            history[i].append((float(time), _action_index(tables[i], name, library, fighter)))
+        me = avatars[i]
+        library, source_index = tables[i].sources[me.action]
+        segments[i].append([Segment(me.start, library, source_index, me.x, me.z, me.heading),
+                            me.end])
+        carried_events.extend(Event(time=round(float(e["time"]), 9), kind=e["kind"],
+                                    actor=fighter.path, target=e["target"], action=e["action"],
+                                    damage=float(e["damage"]), point=tuple(e["point"]),
+                                    velocity=tuple(e["velocity"]))
+                              for e in initial.get("pending_events", ()))
     raw_events: list[tuple] = []
     launches: list[list[Launch]] = [[] for _ in fighters]
     totals = Stats()
@@ -275,7 +418,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
             library, source_index = tables[c].sources[me.action]
             segments[c].append([Segment(now, library, source_index, me.x, me.z, me.heading),
                                 me.end])
-            launches[c].append(Launch(frame=int(round(now * fps)),
+            launches[c].append(Launch(frame=round(now * fps),
                                       action=tables[c].actions[me.action].name,
                                       library=library, forced=forced))
         state = State(state.avatars, tuple(() for _ in fighters), state.caught)
@@ -285,6 +428,10 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
             if segments[i]:
                 segments[i][-1][1] = avatar.end
     events = _events(raw_events, ctx, horizon)
+    later = [e for e in _events(raw_events, ctx, math.inf) if e.time > horizon + TIME_EPS]
+    later += [e for e in carried_events if e.time > horizon + TIME_EPS]
+    events = sorted(events + [e for e in carried_events if e.time <= horizon + TIME_EPS],
+                    key=lambda e: (e.time, e.actor, e.kind))
     motions = []
     for i, fighter in enumerate(fighters):
         library = libraries[fighter.library]
@@ -308,6 +455,18 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         "share_penetrating": totals.penetrating / max(totals.candidates, 1),
         "beam": beam,
     }
+    end_states = {}
+    for i, motion in enumerate(motions):
+        initial = initial_states.get(paths[i], {})
+        damage = (float(initial.get("damage_given", 0.0)) + motion.summary["damage_given"],
+                  float(initial.get("damage_taken", 0.0)) + motion.summary["damage_taken"])
+        carried = [{"time": e.time - horizon, "kind": e.kind, "target": e.target,
+                    "action": e.action, "damage": e.damage, "point": list(e.point),
+                    "velocity": list(e.velocity)}
+                   for e in later if e.actor == paths[i]]
+        end_states[paths[i]] = _end_state(tables[i], state.avatars[i], horizon, fps, paths,
+                                          history[i], carried, damage)
+    stats["end_states"] = end_states
     log.debug("bout solved: %s", stats)
     return BoutResult(motions=motions, events=events, fps=fps, stats=stats)
 

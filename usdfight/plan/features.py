@@ -125,10 +125,10 @@ def _action_features(library: MotionLibrary, action: Action, cache: dict) -> dic
     samples = np.rint(np.linspace(first, last, TRAJECTORY_SAMPLES)).astype(int)
     torso = body(gpos[samples][:, [joints.hips, joints.head]])
     hands = body(gpos[samples][:, [joints.left_hand, joints.right_hand]])
-    features = dict(duration=(last - first) / fps, delta=(end_hips[0], end_hips[2]), turn=turn,
-                    head_end=head_end, torso=torso, hands=hands,
-                    hips_path=torso[:, 0, [0, 2]], hit_time=np.inf,
-                    effector=np.zeros(3), velocity=np.zeros(3), speed=0.0, reach=0.0)
+    features = {"duration": (last - first) / fps, "delta": (end_hips[0], end_hips[2]), "turn": turn,
+                    "head_end": head_end, "torso": torso, "hands": hands,
+                    "hips_path": torso[:, 0, [0, 2]], "hit_time": np.inf,
+                    "effector": np.zeros(3), "velocity": np.zeros(3), "speed": 0.0, "reach": 0.0}
     if action.kind == "attack":
         names = take.skeleton.names
         if action.effector in names:

@@ -11,6 +11,7 @@ contact began; between contacts that shift eases back linearly, so nothing pops.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,22 +41,36 @@ class Segment:
     """Floor position (metres) and heading (radians) of the body frame at launch."""
 
 
-_TAKE_CACHE: dict = {}
+LIBRARY_CACHE_ENTRIES = 16
+"""Libraries whose measured takes are kept between calls (a crowd plays a few libraries
+in every window), least recently used dropped first."""
+
+_LIBRARY_CACHE: OrderedDict = OrderedDict()
+_SKELETON_CACHE: OrderedDict = OrderedDict()
+
+
+def _library_takes(library: MotionLibrary) -> dict:
+    """Per-take measurements of ``library`` kept across calls: take index -> (gpos, headings)."""
+    entry = _LIBRARY_CACHE.get(id(library))
+    if entry is None or entry[0] is not library:
+        entry = (library, {})
+        _LIBRARY_CACHE[id(library)] = entry
+        while len(_LIBRARY_CACHE) > LIBRARY_CACHE_ENTRIES:
+            _LIBRARY_CACHE.popitem(last=False)
+    _LIBRARY_CACHE.move_to_end(id(library))
+    return entry[1]
 
 
 def _take_headings(library: MotionLibrary, take_index: int, cache: dict):
-    """(world joint positions (F, J, 3), headings (F,)) of a take, measured once per take."""
+    """(world joint positions (F, J, 3), headings (F,)) of a take, measured once per library."""
     key = (id(library), take_index)
     if key not in cache:
-        take = library.takes[take_index]
-        entry = _TAKE_CACHE.get(id(take))
-        if entry is None or entry[0] is not take:
+        measured = _library_takes(library)
+        if take_index not in measured:
+            take = library.takes[take_index]
             _, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
-            if len(_TAKE_CACHE) > 32:
-                _TAKE_CACHE.clear()
-            entry = (take, gpos, headings(gpos, library.joints))
-            _TAKE_CACHE[id(take)] = entry
-        cache[key] = entry[1:]
+            measured[take_index] = (gpos, headings(gpos, library.joints))
+        cache[key] = measured[take_index]
     return cache[key]
 
 
@@ -63,6 +78,19 @@ def _joint_mapping(target: Skeleton, source: Skeleton) -> np.ndarray:
     """``(J_target,)`` source joint index for each target joint, ``-1`` when absent."""
     names = {name: i for i, name in enumerate(source.names)}
     return np.array([names.get(name, -1) for name in target.names], dtype=int)
+
+
+def _retarget(target: Skeleton, source: Skeleton) -> tuple[np.ndarray, float]:
+    """(joint mapping (J_target,), height ratio) from ``source`` to ``target``, cached."""
+    key = (id(target), id(source))
+    entry = _SKELETON_CACHE.get(key)
+    if entry is None or entry[0] is not target or entry[1] is not source:
+        ratio = _height(target) / max(_height(source), 1e-6)
+        entry = (target, source, _joint_mapping(target, source), ratio)
+        _SKELETON_CACHE[key] = entry
+        while len(_SKELETON_CACHE) > LIBRARY_CACHE_ENTRIES:
+            _SKELETON_CACHE.popitem(last=False)
+    return entry[2], entry[3]
 
 
 def _pose(library: MotionLibrary, action_index: int, local_time: float, segment: Segment,
@@ -93,13 +121,12 @@ def _pose(library: MotionLibrary, action_index: int, local_time: float, segment:
     lpos[root] = placed
     if take.skeleton is skeleton or take.skeleton.names == skeleton.names:
         return lrot, lpos
-    mapping = _joint_mapping(skeleton, take.skeleton)
+    mapping, scale = _retarget(skeleton, take.skeleton)
     out_rot = np.tile([0.0, 0.0, 0.0, 1.0], (skeleton.joint_count, 1))
     out_pos = skeleton.offsets.copy()
     present = mapping >= 0
     out_rot[present] = lrot[mapping[present]]
     target_root = int(np.flatnonzero(skeleton.parents < 0)[0])
-    scale = _height(skeleton) / max(_height(take.skeleton), 1e-6)
     out_pos[target_root] = placed * np.array([1.0, scale, 1.0])
     if mapping[target_root] < 0:
         out_rot[target_root] = lrot[root]
