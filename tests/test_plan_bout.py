@@ -195,3 +195,20 @@ def test_a_bout_cut_in_two_windows_launches_what_one_bout_launches(libraries, sp
     for path, state in second.stats["end_states"].items():
         assert state["action"] == ends[path]["action"]
         assert state["damage_given"] == pytest.approx(ends[path]["damage_given"])
+
+
+def test_the_chaser_never_runs_through_the_runaway_in_the_scenario_shot():
+    """stages/scenarios/chaser_vs_runaway.usda: hips stay a body width apart on every frame,
+    through the catch and after it (the chase ends and both stop where it left them)."""
+    from pathlib import Path
+
+    from usdfight.usd.shot import read_shot
+
+    shot = read_shot(Path(__file__).parents[1] / "stages/scenarios/chaser_vs_runaway.usda")
+    result = solve_bout(shot.fighters, shot.libraries, shot.frame_count, shot.fps, shot.seed)
+    hips = []
+    for motion in result.motions:
+        _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
+        hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
+    assert any(e.kind == "caught" for e in result.events)
+    assert np.linalg.norm(hips[0] - hips[1], axis=-1).min() >= 0.3

@@ -435,7 +435,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     motions = []
     for i, fighter in enumerate(fighters):
         library = libraries[fighter.library]
-        lrot, lpos = synthesize([s for s, _ in segments[i]], libraries, fighter.library,
+        timeline = [Segment(s.start, s.library, s.action, s.x, s.z, s.heading, end)
+                    for s, end in segments[i]]
+        lrot, lpos = synthesize(timeline, libraries, fighter.library,
                                 frame_count, fps)
         motions.append(FighterMotion(fighter=fighter.path, skeleton=library.takes[0].skeleton,
                                      joints=library.joints, lrot=lrot, lpos=lpos,

@@ -306,10 +306,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 keep &= kind != DEFENSE
                 if stats is not None:
                     stats.idle_defense += int(np.sum(kind == DEFENSE))
-        mx, mz, _ = position_at(opp_table, opp, t + 0.5 * dur)
-        bx, bz = _yaw_apply(hc, table.hips_path[cand, K // 2, 0], table.hips_path[cand, K // 2, 1])
-        close = (np.hypot(x0 + bx - mx, z0 + bz - mz) < PENETRATION) | (
-            np.hypot(ex - ox, ez - oz) < PENETRATION)
+        close = _penetrating(ctx, state, chooser, cand, dur, x0, z0, hc)
         keep &= ~close
         if stats is not None:
             stats.penetrating += int(close.sum())
@@ -431,6 +428,26 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, incoming=incoming, caught=caught,
                      catch_time=catch_time, aim=aim)
+
+
+def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur: np.ndarray,
+                 x0: float, z0: float, hc: np.ndarray) -> np.ndarray:
+    """``(m,)`` whether a candidate's hips come within :data:`PENETRATION` of another's.
+
+    Tested at every sampled instant of the candidate after its launch against every other
+    avatar where its known motion puts it (its last pose once its action ends), so a pair
+    of actions that crosses bodies mid-way is caught, not only one that ends inside.
+    """
+    table = ctx.tables[chooser]
+    times = state.avatars[chooser].end + dur[:, None] * np.linspace(0.0, 1.0, K)[None, 1:]
+    bx, bz = _yaw_apply(hc[:, None], table.hips_path[cand, 1:, 0], table.hips_path[cand, 1:, 1])
+    close = np.zeros(len(cand), dtype=bool)
+    for other, avatar in enumerate(state.avatars):
+        if other == chooser:
+            continue
+        px, pz, _ = position_at(ctx.tables[other], avatar, times)
+        close |= (np.hypot(x0 + bx - px, z0 + bz - pz) < PENETRATION).any(axis=1)
+    return close
 
 
 def other_action(state: State, avatar: int) -> int:

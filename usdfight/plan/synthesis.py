@@ -39,6 +39,9 @@ class Segment:
     z: float
     heading: float
     """Floor position (metres) and heading (radians) of the body frame at launch."""
+    end: float = float("inf")
+    """When the action ends (or was cut), seconds; the last segment holds its pose after
+    it (a caught runaway and its chaser stop where the catch left them)."""
 
 
 LIBRARY_CACHE_ENTRIES = 16
@@ -158,8 +161,9 @@ def synthesize(segments: list[Segment], libraries: dict[str, MotionLibrary], hom
         time = f / fps
         i = max(int(np.searchsorted(starts, time + 1e-9, side="right")) - 1, 0)
         seg = segments[i]
-        rot, pos = _pose(libraries[seg.library], seg.action, time - seg.start, seg, skeleton, cache)
         since = time - seg.start
+        played = min(since, seg.end - seg.start) if i == len(segments) - 1 else since
+        rot, pos = _pose(libraries[seg.library], seg.action, played, seg, skeleton, cache)
         if i > 0 and since < BLEND_SECONDS:
             prev = segments[i - 1]
             rot0, pos0 = _pose(libraries[prev.library], prev.action, time - prev.start, prev,
