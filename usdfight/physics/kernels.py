@@ -24,6 +24,9 @@ except ImportError:  # numba is optional: the same code runs uncompiled
 
 HAVE_NUMBA = njit.__module__.startswith("numba")
 
+SEPARATION_PASSES = 4
+"""Passes over the core capsule pairs when whole fighters are shifted apart each frame."""
+
 
 @njit(cache=True)
 def _closest_params(p0, p1, q0, q1):
@@ -55,6 +58,94 @@ def _closest_params(p0, p1, q0, q1):
         t = 1.0
         s = min(max((b - c) / a, 0.0), 1.0)
     return s, t
+
+
+@njit(cache=True)
+def _centre_direction(a0, a1, b0, b1):
+    """Unit vector from the centre of segment b0-b1 to that of a0-a1 (+X if they coincide)."""
+    dx = 0.5 * (a0[0] + a1[0] - b0[0] - b1[0])
+    dy = 0.5 * (a0[1] + a1[1] - b0[1] - b1[1])
+    dz = 0.5 * (a0[2] + a1[2] - b0[2] - b1[2])
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if norm < 1e-9:
+        return 1.0, 0.0, 0.0
+    return dx / norm, dy / norm, dz / norm
+
+
+@njit(cache=True)
+def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, pair_j, dt):
+    """``(P,)`` metres: per particle, the most its capsules close on a contact pair this frame.
+
+    For each capsule pair the planned velocities (``plan_velocity`` ``(P, 3)`` m/s) of its
+    closest points, along the normal between them (at positions ``x`` ``(P, 3)``), give the
+    speed at which the plan drives them together; times ``dt`` s it is how far a contact
+    must push to stop them, and no further than the plan's own motion.
+    """
+    extra = np.zeros(x.shape[0])
+    a0 = np.empty(3)
+    a1 = np.empty(3)
+    b0 = np.empty(3)
+    b1 = np.empty(3)
+    for q in range(pair_i.shape[0]):
+        si = pair_i[q]
+        sj = pair_j[q]
+        ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
+        for c in range(3):
+            along = x[ib, c] - x[ia, c]
+            a0[c] = x[ia, c] + seg_ta[si] * along
+            a1[c] = x[ia, c] + seg_tb[si] * along
+            along = x[jb, c] - x[ja, c]
+            b0[c] = x[ja, c] + seg_ta[sj] * along
+            b1[c] = x[ja, c] + seg_tb[sj] * along
+        s, t = _closest_params(a0, a1, b0, b1)
+        nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
+        ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
+        nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
+        distance = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if distance < 1e-9:
+            nx, ny, nz = _centre_direction(a0, a1, b0, b1)
+        else:
+            nx /= distance
+            ny /= distance
+            nz /= distance
+        u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
+        v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
+        if ia == ib:
+            u = 0.0
+        if ja == jb:
+            v = 0.0
+        closing = 0.0
+        n = (nx, ny, nz)
+        for c in range(3):
+            va = (1.0 - u) * plan_velocity[ia, c] + u * plan_velocity[ib, c]
+            vb = (1.0 - v) * plan_velocity[ja, c] + v * plan_velocity[jb, c]
+            closing -= (va - vb) * n[c]
+        if closing <= 0.0:
+            continue
+        step = closing * dt
+        for p in (ia, ib, ja, jb):
+            extra[p] = max(extra[p], step)
+    return extra
+
+
+@njit(cache=True)
+def _within_budget(done, w, nx, ny, nz, budget):
+    """The push ``w`` (m) along unit ``n``, shortened so ``|done + w n|`` stays within ``budget``.
+
+    ``done`` ``(3,)`` is the particle's sum of contact pushes so far this frame, metres.
+    """
+    ex = done[0] + w * nx
+    ey = done[1] + w * ny
+    ez = done[2] + w * nz
+    if ex * ex + ey * ey + ez * ez <= budget * budget:
+        return w
+    # Largest m in [0, |w|] with |done + m d| <= budget, d = sign(w) n.
+    sign = 1.0 if w >= 0.0 else -1.0
+    along = sign * (done[0] * nx + done[1] * ny + done[2] * nz)
+    rest = along * along - (done[0] ** 2 + done[1] ** 2 + done[2] ** 2) + budget * budget
+    if rest <= 0.0:
+        return 0.0
+    return sign * min(max(-along + math.sqrt(rest), 0.0), abs(w))
 
 
 @njit(cache=True)
@@ -109,8 +200,17 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 @njit(cache=True)
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
            seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
-           leg_ankle, leg_ball, foot_length, iterations):
+           leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
+           dt):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
+
+    Contacts move a particle in all this frame (the sum of their pushes) no further than
+    they did the frame before (``pushed`` ``(P,)`` metres, updated in place) plus
+    ``push_step`` metres, plus what the
+    planned motion (``plan_velocity`` ``(P, 3)`` m/s, frames ``dt`` s apart) brings its
+    capsules closer to the other fighter's this frame (:func:`_closing_allowance`): a
+    contact's push grows softly over several frames, so contacts that are not hits never
+    jerk limbs, yet a limb swung into the opponent stops at its surface.
 
     Pinned particles sit over their ``anchor`` ``(P, 3)`` (x, z) at their planned height
     (``plan`` ``(P, 3)``) and move for nothing but the other fighter's pinned foot: two
@@ -132,6 +232,9 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     a1 = np.empty(3)
     b0 = np.empty(3)
     b1 = np.empty(3)
+    contact = np.zeros((count, 3))
+    budget = pushed + push_step + _closing_allowance(
+        x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, pair_j, dt)
     for _ in range(iterations):
         for e in range(edge_i.shape[0]):
             i = edge_i[e]
@@ -173,11 +276,16 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
             distance = math.sqrt(nx * nx + ny * ny + nz * nz)
             depth = seg_radius[si] + seg_radius[sj] - distance
-            if depth <= 0.0 or distance < 1e-9:
+            if depth <= 0.0:
                 continue
-            nx /= distance
-            ny /= distance
-            nz /= distance
+            if distance < 1e-9:
+                # Axes that cross or lie along each other (two feet toe to toe) have no
+                # closest-point normal: part them along the line between their centres.
+                nx, ny, nz = _centre_direction(a0, a1, b0, b1)
+            else:
+                nx /= distance
+                ny /= distance
+                nz /= distance
             # Line parameters of the contact points on joint_a -> joint_b (spheres: 0).
             u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
             v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
@@ -204,6 +312,11 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 w = sign * min(lam * weights[p] * abs(g), depth)
                 if g < 0.0:
                     w = -w
+                if not pinned[p]:
+                    w = _within_budget(contact[p], w, nx, ny, nz, budget[p])
+                    contact[p, 0] += w * nx
+                    contact[p, 1] += w * ny
+                    contact[p, 2] += w * nz
                 x[p, 0] += w * nx
                 x[p, 1] += w * ny
                 x[p, 2] += w * nz
@@ -217,6 +330,8 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 x[p, 1] = plan[p, 1]
                 x[p, 2] = anchor[p, 2]
         _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length)
+    for p in range(count):
+        pushed[p] = math.sqrt(contact[p, 0] ** 2 + contact[p, 1] ** 2 + contact[p, 2] ** 2)
 
 
 @njit(cache=True)
@@ -246,6 +361,75 @@ def _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, mar
             out[n] = q
             n += 1
     return n
+
+
+@njit(cache=True)
+def _separate_bodies(x, held, fighter_of_particle, seg_a, seg_b, seg_ta, seg_tb, seg_radius,
+                     seg_fighter, core_i, core_j, passes):
+    """Translate whole fighters apart, along the floor, where their core capsules overlap.
+
+    ``core_i``/``core_j`` ``(C,)`` are the pairs of core segments (torso, pelvis, neck, head)
+    of two different fighters. Each overlapping pair moves both fighters' free particles
+    (not ``held`` ones) horizontally apart by half the depth each, a rigid shift that changes
+    no joint rotation, so bodies part at the hips and chest before limbs are pushed.
+    """
+    count = x.shape[0]
+    a0 = np.empty(3)
+    a1 = np.empty(3)
+    b0 = np.empty(3)
+    b1 = np.empty(3)
+    for _ in range(passes):
+        moved = False
+        for q in range(core_i.shape[0]):
+            si = core_i[q]
+            sj = core_j[q]
+            for c in range(3):
+                along = x[seg_b[si], c] - x[seg_a[si], c]
+                a0[c] = x[seg_a[si], c] + seg_ta[si] * along
+                a1[c] = x[seg_a[si], c] + seg_tb[si] * along
+                along = x[seg_b[sj], c] - x[seg_a[sj], c]
+                b0[c] = x[seg_a[sj], c] + seg_ta[sj] * along
+                b1[c] = x[seg_a[sj], c] + seg_tb[sj] * along
+            s, t = _closest_params(a0, a1, b0, b1)
+            nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
+            ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
+            nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
+            full = math.sqrt(nx * nx + ny * ny + nz * nz)
+            depth = seg_radius[si] + seg_radius[sj] - full
+            if depth <= 0.0:
+                continue
+            flat = math.sqrt(nx * nx + nz * nz)
+            if flat >= 0.5 * full and flat > 1e-9:
+                # Horizontal separation resolving the full 3D depth (at most twice it).
+                step = 0.5 * depth * full / flat
+                ux = nx / flat
+                uz = nz / flat
+            else:
+                # One core over the other (or axes crossing): part them along the floor,
+                # along the line between their centres.
+                step = 0.5 * depth
+                ux, _, uz = _centre_direction(a0, a1, b0, b1)
+                flat = math.sqrt(ux * ux + uz * uz)
+                if flat < 1e-9:
+                    ux, uz = 1.0, 0.0
+                else:
+                    ux /= flat
+                    uz /= flat
+            fi = seg_fighter[si]
+            fj = seg_fighter[sj]
+            for p in range(count):
+                if held[p]:
+                    continue
+                f = fighter_of_particle[p]
+                if f == fi:
+                    x[p, 0] += step * ux
+                    x[p, 2] += step * uz
+                elif f == fj:
+                    x[p, 0] -= step * ux
+                    x[p, 2] -= step * uz
+            moved = True
+        if not moved:
+            return
 
 
 @njit(cache=True)
@@ -304,9 +488,10 @@ def _reach_pinned_feet(x, held, anchor, plan, fighter_of_particle, leg_hip, leg_
 
 @njit(cache=True)
 def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b,
-               seg_ta, seg_tb, seg_radius, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
+               seg_ta, seg_tb, seg_radius, seg_fighter, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
-               impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory):
+               impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory,
+               core_i, core_j, max_push_speed):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -326,8 +511,14 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
     anchor = np.zeros((count, 3))
     starting = np.zeros(count, dtype=np.bool_)
     held = np.zeros(count, dtype=np.bool_)
+    pushed = np.full(count, 1e9)  # the first frame has no motion to jerk: unlimited
     velocity = np.empty(3)
+    plan_velocity = np.zeros((count, 3))
     for k in range(frames):
+        if k > 0:
+            for p in range(count):
+                for c in range(3):
+                    plan_velocity[p, c] = (plan[k, p, c] - plan[k - 1, p, c]) / dt
         for p in range(count):
             f = fighter_of_particle[p]
             if k > 0:
@@ -353,14 +544,18 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
         for p in range(count):
             starting[p] = pinned[k, p] and (k == 0 or not pinned[k - 1, p])
             held[p] = pinned[k, p] and not starting[p]
-        _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
-                           leg_ball, leg_reach, foot_reach, reach_share)
+        # Contact candidates come from the tracked pose, before the bodies are shifted apart
+        # (legs reaching for pinned feet may bring them back together).
         n = _candidates(x, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, margin,
                         chosen)
+        _separate_bodies(x, held, fighter_of_particle, seg_a, seg_b, seg_ta, seg_tb, seg_radius,
+                         seg_fighter, core_i, core_j, SEPARATION_PASSES)
+        _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
+                           leg_ball, leg_reach, foot_reach, reach_share)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
                seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
-               iterations)
+               iterations, max_push_speed * dt, pushed, plan_velocity, dt)
         for p in range(count):
             if starting[p]:
                 anchor[p, 0] = x[p, 0]

@@ -55,6 +55,8 @@ from usdfight.records import Event, FighterMotion
 log = logging.getLogger(__name__)
 
 _ALIAS_BONE_M = 1e-4
+CORE_PARTS = ("torso", "pelvis", "neck", "head")
+"""Capsules whose overlap moves whole fighters apart (a rigid shift) before limbs are pushed."""
 WATER_KG_M3 = 1000.0
 """Body density for particle masses, kg per cubic metre."""
 PARTICLE_BASE_KG = 0.2
@@ -85,6 +87,9 @@ class PhysicsParams:
     push_inelastic: float = 0.5
     """Share of a constraint push (contacts, bones) that does not become velocity (0 is
     Jakobsen's Verlet, where all of it does; 1 moves joints without flinging them)."""
+    max_push_speed: float = 1.0
+    """Fastest contacts between limbs may push a joint, m/s: a deeper overlap is resolved
+    over several frames rather than in one jerk (whole bodies are shifted apart first)."""
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
@@ -130,6 +135,8 @@ class ParticleSystem:
     """``(A, 4)`` a joint with three or more bones below it, and three of those children."""
     apex_height: np.ndarray
     """``(A,)`` signed rest height of the joint over its children's plane, metres."""
+    seg_part: tuple[str, ...] = ()
+    """Body part of each capsule (:data:`usdfight.physics.bodies.PARTS`)."""
 
     @property
     def particle_count(self) -> int:
@@ -156,6 +163,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
     leg_hips, leg_lengths, foot_lengths = [], [], []
     masses = []
     apex, apex_height = [], []
+    parts: list[str] = []
     base = 0
     for f, (motion, body) in enumerate(zip(motions, bodies)):
         skeleton = motion.skeleton
@@ -197,6 +205,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         segs["tb"].append(np.where(body.joint_a == body.joint_b, 0.0, body.t_b))
         segs["r"].append(body.radius)
         segs["f"].append(np.full(body.segment_count, f))
+        parts.extend(body.part)
         mass = np.full(count, PARTICLE_BASE_KG)
         centre = np.clip(0.5 * (body.t_a + body.t_b), 0.0, 1.0)
         length = np.abs(body.t_b - body.t_a) * np.linalg.norm(
@@ -228,7 +237,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         np.concatenate(segs["a"]), np.concatenate(segs["b"]), np.concatenate(segs["ta"]),
         np.concatenate(segs["tb"]), np.concatenate(segs["r"]), np.concatenate(segs["f"]), feet,
         leg_hips, leg_lengths, foot_lengths, np.concatenate(masses), np.asarray(apex, dtype=np.int64).reshape(-1, 4),
-        np.asarray(apex_height, dtype=float))
+        np.asarray(apex_height, dtype=float), tuple(parts))
 
 
 FLAT_FOOT_M = 0.02
@@ -408,12 +417,16 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
     impulse = (np.stack([impulses[k] for k in rows]) if rows else np.zeros((1, count, 3)))
     seg_f = system.seg_fighter
     pair_i, pair_j = np.nonzero(seg_f[:, None] < seg_f[None, :])
+    core = np.isin(np.asarray(system.seg_part), CORE_PARTS)
+    core_pairs = core[pair_i] & core[pair_j]
     return run_frames(
         np.ascontiguousarray(plan), system.fighter_of_particle, 1.0 / system.mass,
         system.edge_i, system.edge_j, system.edge_length, system.seg_a, system.seg_b,
-        system.seg_ta, system.seg_tb, system.seg_radius, pair_i.astype(np.int64),
+        system.seg_ta, system.seg_tb, system.seg_radius, seg_f.astype(np.int64),
+        pair_i.astype(np.int64),
         pair_j.astype(np.int64), np.ascontiguousarray(floor), pinned,
         *_legs(system), LEG_REACH_SHARE, system.apex,
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
-        float(params.push_inelastic))
+        float(params.push_inelastic), pair_i[core_pairs].astype(np.int64),
+        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed))
