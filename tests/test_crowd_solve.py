@@ -48,9 +48,13 @@ def tiny_library(name: str = "/Libraries/tiny") -> records.MotionLibrary:
                                  [Clip(skeleton, lrot, lpos, 30.0, "tiny")], [idle])
 
 
-def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=None):
+def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
+                   initial_states=None, search_frames=None):
     """Kinematic stand-in for solve_bout: walk to 1 m of the nearest opponent, face it,
-    launch a 'jab' every half second, hit when within 1.2 m."""
+    launch a 'jab' every half second of its own clock, hit when within 1.2 m. Like the
+    planner it continues ``initial_states`` (the jab clock and the damage totals) and reports
+    ``stats["end_states"]``."""
+    initial_states = initial_states or {}
     rng = np.random.default_rng(seed)
     count = len(fighters)
     index = {f.path: i for i, f in enumerate(fighters)}
@@ -61,6 +65,7 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
     lpos = np.tile(TINY_OFFSETS, (count, frame_count, 1, 1)).astype(float)
     launches = [[] for _ in range(count)]
     events = []
+    clock = [int(initial_states.get(f.path, {}).get("clock", 0)) for f in fighters]
     for frame in range(frame_count):
         step = np.zeros_like(position)
         for i, fighter in enumerate(fighters):
@@ -74,7 +79,7 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
             heading[i] += 0.2 * wrap_angle(np.arctan2(offset[0], offset[1]) - heading[i])
             if distance > 1.0:
                 step[i] = offset / distance * min(1.5 / fps, distance - 1.0)
-            if frame % int(fps / 2) == 0:
+            if (frame + clock[i]) % int(fps / 2) == 0 and not (frame == 0 and clock[i]):
                 launches[i].append(records.Launch(frame, "jab", fighter.library))
                 if distance < 1.2:
                     events.append(records.Event(frame / fps, "hit", fighter.path,
@@ -93,7 +98,17 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
                           "damage": {"given": sum(e.damage for e in events
                                                   if e.actor == fighter.path)}}))
     events.sort(key=lambda e: (e.time, e.actor))
-    return records.BoutResult(motions, events, fps, {"decisions": frame_count})
+    end_states = {}
+    for i, fighter in enumerate(fighters):
+        before = initial_states.get(fighter.path, {})
+        end_states[fighter.path] = {
+            "clock": clock[i] + frame_count - 1,
+            "position": [float(position[i, 0]), float(position[i, 1])],
+            "heading": float(heading[i]),
+            "damage_given": float(before.get("damage_given", 0.0)) + sum(
+                e.damage for e in events if e.actor == fighter.path)}
+    return records.BoutResult(motions, events, fps, {"decisions": frame_count,
+                                                     "end_states": end_states})
 
 
 def brawl(count: int = 8, spacing: float = 3.0) -> list[records.Fighter]:

@@ -30,7 +30,9 @@ from usdfight.motion.rotations import quat_apply, quat_from_yaw, quat_mul
 log = logging.getLogger(__name__)
 
 Solver = Callable[..., records.BoutResult]
-"""``solve_bout(fighters, libraries, frame_count, fps, seed, budget_nodes=None)``."""
+"""``solve_bout(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
+initial_states=None, search_frames=None)``: ``stats["end_states"]`` of one window is passed
+as ``initial_states`` of the next (see :func:`usdfight.plan.solve_bout`)."""
 
 
 @dataclass(frozen=True)
@@ -54,13 +56,20 @@ class GroupTask:
     blend_frames: int = 8
     """Frames of the offset blend onto the previous window."""
     last_window: bool = False
-    """Whether this window ends the shot (it then owns its last frame)."""
+    """Whether this window ends the shot."""
     idle: bool = False
     """True for a fighter with no one to fight: it plays its library's idle motion."""
     budget_nodes: int | None = None
     """Node budget handed to the planner per decision, None for its default."""
     engaged: bool = True
     """Whether the group was in reach when formed (False: walking in)."""
+    initial_states: dict = field(default_factory=dict)
+    """Prim path to the planner's end state of the last window (``stats["end_states"]`` of
+    :func:`usdfight.plan.solve_bout`) for members the planner solved there: the action in
+    progress, damage, recent launches and knockdowns continue. Empty for fresh starts."""
+    search_frames: int | None = None
+    """Frames left in the shot from the window start: how long the planner believes the
+    bout lasts (its last decisions look past the window as one bout would)."""
 
 
 @dataclass(eq=False)
@@ -87,6 +96,9 @@ class GroupPiece:
     """Per member the planner's summary over the window."""
     stats: dict
     """The planner's search statistics for the group's window."""
+    end_states: dict = field(default_factory=dict)
+    """Per member the planner's state at the window's last frame (plain JSON values), passed
+    on as the next window's ``initial_states``; empty for idle fighters."""
 
 
 def group_seed(shot_seed: int, window_index: int, members: tuple[str, ...]) -> int:
@@ -96,12 +108,12 @@ def group_seed(shot_seed: int, window_index: int, members: tuple[str, ...]) -> i
     return zlib.crc32(text.encode("utf-8")) & 0x7FFFFFFF
 
 
-def _owns_frame(window: Window, last_window: bool, shot_frame: int) -> bool:
-    """Whether a launch or event at ``shot_frame`` belongs to ``window`` (the shared last
-    frame belongs to the next window, except at the end of the shot)."""
-    if shot_frame < window.start:
-        return False
-    return shot_frame <= window.stop if last_window else shot_frame < window.stop
+def _owns_frame(window: Window, shot_frame: int) -> bool:
+    """Whether a launch or event at ``shot_frame`` belongs to ``window``: every frame it
+    covers, the shared last one included. The next window continues the planner's state
+    (``initial_states``), so it never repeats a launch or an event of this one; what it
+    reports on its first frame is new (a decision due exactly there)."""
+    return window.start <= shot_frame <= window.stop
 
 
 def _idle_action(library: records.MotionLibrary) -> records.Action:
@@ -168,6 +180,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
     events: list[records.Event] = []
     summaries: dict[str, dict] = {}
     stats: dict = {}
+    end_states: dict[str, dict] = {}
     if task.idle:
         fighter = task.fighters[0]
         rot, pos = idle_motion(libraries[fighter.library], fighter.position, fighter.heading,
@@ -179,27 +192,30 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
         if solver is None:
             from usdfight.plan import solve_bout as solver
         result = solver(list(task.fighters), libraries, count, task.fps, task.seed,
-                        budget_nodes=task.budget_nodes)
+                        budget_nodes=task.budget_nodes,
+                        initial_states=dict(task.initial_states) or None,
+                        search_frames=task.search_frames)
         for motion in result.motions:
             lrot[motion.fighter] = np.asarray(motion.lrot, dtype=float)
             lpos[motion.fighter] = np.asarray(motion.lpos, dtype=float)
             launches[motion.fighter] = [
                 dataclasses.replace(launch, frame=launch.frame + window.start)
                 for launch in motion.launches
-                if _owns_frame(window, task.last_window, launch.frame + window.start)]
+                if _owns_frame(window, launch.frame + window.start)]
             summaries[motion.fighter] = dict(motion.summary)
         offset_s = window.start / task.fps
         for event in result.events:
             frame = window.start + round(event.time * task.fps)
-            if _owns_frame(window, task.last_window, frame):
+            if _owns_frame(window, frame):
                 events.append(dataclasses.replace(event, time=event.time + offset_s))
         stats = dict(result.stats)
+        end_states = dict(stats.pop("end_states", None) or {})
     for path, (prev_rot, prev_pos) in task.previous_pose.items():
         if path in lrot:
             lrot[path], lpos[path] = join_to_previous(lrot[path], lpos[path], prev_rot, prev_pos,
                                                       task.blend_frames)
     return GroupPiece(window.index, task.members, task.engaged and not task.idle, task.idle,
-                      lrot, lpos, launches, events, summaries, stats)
+                      lrot, lpos, launches, events, summaries, stats, end_states)
 
 
 # --- saving and loading -----------------------------------------------------------------
@@ -233,6 +249,7 @@ def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None
             "events": [dataclasses.asdict(event) for event in piece.events],
             "summaries": piece.summaries,
             "stats": piece.stats,
+            "end_states": piece.end_states,
         })
     document = {"pieces": meta_pieces, "extra": extra or {}}
     arrays["meta"] = np.array(json.dumps(document, sort_keys=True, default=_jsonable))
@@ -266,6 +283,7 @@ def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
             events=[_event(event) for event in meta["events"]],
             summaries=meta["summaries"],
             stats=meta["stats"],
+            end_states=meta.get("end_states", {}),
         ))
     return pieces, document["extra"]
 

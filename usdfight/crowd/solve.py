@@ -45,7 +45,7 @@ from usdfight.fileio import atomic_write_text
 
 log = logging.getLogger(__name__)
 
-WORK_FORMAT = 1
+WORK_FORMAT = 2
 """Version of the work-folder layout; a folder of another version is not resumed."""
 
 
@@ -137,6 +137,9 @@ class CrowdState:
     """The groups of the window just completed, None at the shot start."""
     checkpoints: dict[str, int] = dataclasses.field(default_factory=dict)
     """Path checkpoints each fighter has passed so far (the next window starts at the next)."""
+    end_states: dict[str, dict] = dataclasses.field(default_factory=dict)
+    """The planner's end state of every fighter it solved in the window just completed
+    (idle fighters have none): the next window's ``initial_states``."""
 
 
 def initial_state(fighters: list[records.Fighter]) -> CrowdState:
@@ -151,6 +154,7 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
     """The state at the end of a window from its pieces and the state it started from."""
     library_of = {f.path: libraries[f.library] for f in fighters}
     positions, headings, poses = {}, {}, {}
+    end_states: dict[str, dict] = {}
     checkpoints = dict(before.checkpoints)
     members = []
     idle = []
@@ -163,6 +167,8 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
             poses[path] = (rot, pos)
             passed = piece.summaries.get(path, {}).get("checkpoints_passed", 0)
             checkpoints[path] = checkpoints.get(path, 0) + int(passed or 0)
+            if path in piece.end_states:
+                end_states[path] = piece.end_states[path]
         if piece.idle:
             idle.extend(piece.members)
         else:
@@ -173,7 +179,7 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
                        "and solve again")
     members.sort(key=lambda group: group.members)
     return CrowdState(positions, headings, poses, Grouping(tuple(members), tuple(sorted(idle))),
-                      checkpoints)
+                      checkpoints, end_states)
 
 
 def group_window(fighters: list[records.Fighter], state: CrowdState,
@@ -228,9 +234,27 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
         if points is not None:
             remaining = np.asarray(points, dtype=float)[state.checkpoints.get(path, 0):]
             points = remaining if len(remaining) else None
-        return dataclasses.replace(fighter, position=state.positions[path],
-                                   heading=state.headings[path], opponents=opponents,
-                                   path_points=points)
+        position, heading = state.positions[path], state.headings[path]
+        if path in state.end_states:
+            # where the planner left the fighter (its hips path), so the action in progress
+            # continues from the very spot; the offset blend takes up what synthesis differs
+            position = tuple(float(v) for v in state.end_states[path]["position"])
+            heading = float(state.end_states[path]["heading"])
+        return dataclasses.replace(fighter, position=position, heading=heading,
+                                   opponents=opponents, path_points=points)
+
+    def continued(members: tuple[str, ...]) -> dict[str, dict]:
+        out = {}
+        for path in members:
+            if path not in state.end_states:
+                continue
+            initial = dict(state.end_states[path])
+            initial["checkpoint"] = 0  # the path points handed on start at the next checkpoint
+            if initial.get("target") and initial["target"] not in members:
+                # the struck opponent fights in another group now: the blow misses
+                initial["pending_hit"], initial["target"] = None, ""
+            out[path] = initial
+        return out
 
     def separated(members: tuple[records.Fighter, ...]) -> tuple[records.Fighter, ...]:
         positions = separate_overlaps(np.array([f.position for f in members], dtype=float))
@@ -239,7 +263,7 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
 
     tasks = []
     common = {"window": window, "fps": settings.fps, "blend_frames": settings.blend_frames,
-                  "last_window": last_window, "budget_nodes": settings.budget_nodes}
+              "last_window": last_window, "budget_nodes": settings.budget_nodes}
     for group in grouping.groups:
         in_group = opponents_in_group(group, paths, teams, explicit)
         tasks.append(GroupTask(
@@ -247,7 +271,8 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
             fighters=separated(tuple(placed(p, in_group[p]) for p in group.members)),
             seed=group_seed(settings.seed, window.index, group.members),
             previous_pose={p: state.poses[p] for p in group.members if p in state.poses},
-            engaged=group.engaged, **common))
+            engaged=group.engaged, initial_states=continued(group.members),
+            search_frames=settings.frame_count - window.start, **common))
     for path in grouping.idle:
         tasks.append(GroupTask(
             members=(path,), fighters=(placed(path, ()),),
@@ -466,7 +491,8 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
                     libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
                     windows: list[Window]) -> records.BoutResult:
     """Join the windows' pieces into one BoutResult over the shot (motions in the order of
-    ``fighters``; each window after the first contributes its frames after the shared one)."""
+    ``fighters``; each window after the first contributes its frames after the shared one;
+    ``stats["end_states"]`` holds the planner's state of every fighter at the last frame)."""
     from usdfight.crowd.metrics import crowd_figures
 
     rot_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
@@ -503,4 +529,8 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
         if "median_distance_m" in motion.summary:
             motion.summary["median_distance_m"] = float(np.median(distance))
     stats["crowd"] = crowd_figures(window_pieces, fighters, motions, settings, windows)
+    # like solve_bout: where the planner left every fighter it solved in the last window
+    stats["end_states"] = {path: piece.end_states[path] for piece in window_pieces[-1]
+                           for path in piece.members if path in piece.end_states} \
+        if window_pieces else {}
     return records.BoutResult(motions=motions, events=events, fps=settings.fps, stats=stats)
