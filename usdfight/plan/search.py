@@ -296,6 +296,11 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 hips, head = torso_at(opp_table, opp, hit_at)
                 gap = segment_distance(fist, hips, head) - BODY_RADIUS
                 far = idx[gap > REACH_SLACK]
+                if len(far) and not _leaves_node(table, me.action, np.delete(cand, far)):
+                    # Nothing else leaves this pose node (a sparse graph of a real take):
+                    # the attacks that do are the way on, swung as plain moves.
+                    node = table.actions[me.action].end_node
+                    far = far[[table.actions[i].end_node == node for i in cand[far]]]
                 keep[far] = False
                 if stats is not None:
                     stats.out_of_reach += len(far)
@@ -428,6 +433,18 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, incoming=incoming, caught=caught,
                      catch_time=catch_time, aim=aim)
+
+
+def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
+    """Whether some ``kept`` action moves the fighter off the pose node ``current`` ends in.
+
+    Actions without graph nodes (``-1``) count as leaving it.
+    """
+    node = table.actions[current].end_node
+    if node < 0:
+        return True
+    return any(table.actions[i].end_node != node or table.actions[i].end_node < 0
+               for i in kept)
 
 
 def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur: np.ndarray,
