@@ -15,7 +15,13 @@ would be ``large / fighters``), the peak resident memory of the larger solve (th
 its workers together, sampled every 50 ms), whether 1 and 2 workers gave identical arrays, and
 the regrouping figures of the smaller crowd: opponent switches, fighters who switched, the
 longest time a fighter idled while an opponent was free, and the longest time a fighter had
-no opponent within the grouping radius while one was free (walking in). Targets (issue 8):
+no opponent within the grouping radius while one was free (walking in), and how close
+fighters of different groups come (hips distance; under 0.6 m their bodies pass through
+each other). The machine is shared, so beside the wall figures it prints the load and a
+load-free model of the 2-worker wall: every group's CPU seconds, measured in the 1-worker
+run, scheduled window by window on two workers as the pool submits them (largest groups
+first, each to the first free worker, all groups of a window done before the next starts),
+plus the parent's own time. Targets (issue 8):
 at most 120 s with 2 workers for 100 fighters, speed-up at least 1.7, ratio at most 2.2,
 memory under 4 GB.
 """
@@ -113,13 +119,51 @@ class Usage:
         self._thread.join()
 
 
-def timed_solve(fighters, libraries, settings, workers: int):
-    """``(result, wall seconds, CPU seconds, peak bytes)`` of one crowd solve."""
+_TASK_TIMES: list[tuple[int, float]] = []
+"""(group size, CPU seconds) of every group solved in this process, in order."""
+
+
+def timed_solver(fighters, libraries, frame_count, fps, seed, **options):
+    """``solve_bout`` that records its group size and CPU seconds in :data:`_TASK_TIMES`."""
+    from usdfight.plan import solve_bout
+
+    started = time.process_time()
+    result = solve_bout(fighters, libraries, frame_count, fps, seed, **options)
+    _TASK_TIMES.append((len(fighters), time.process_time() - started))
+    return result
+
+
+def modelled_wall(window_tasks: list[list[tuple[int, float]]], workers: int,
+                  parent_seconds: float) -> float:
+    """Wall seconds of the windows' groups ``(size, CPU s)`` on ``workers`` dedicated
+    cores: largest first, each to the first free worker, a barrier at every window end."""
+    total = parent_seconds
+    for tasks in window_tasks:
+        free = [0.0] * workers
+        for _, seconds in sorted(tasks, key=lambda task: -task[0]):
+            k = free.index(min(free))
+            free[k] += seconds
+        total += max(free)
+    return total
+
+
+def timed_solve(fighters, libraries, settings, workers: int, record: bool = False):
+    """``(result, wall seconds, CPU seconds, peak bytes, per-window task times)`` of one
+    crowd solve; with ``record`` (one worker only) every group's CPU seconds by window."""
+    windows: list[list[tuple[int, float]]] = []
+    mark = [len(_TASK_TIMES)]
+
+    def split(_progress) -> None:
+        windows.append(_TASK_TIMES[mark[0]:])
+        mark[0] = len(_TASK_TIMES)
+
     with Usage() as usage:
         started = time.perf_counter()
-        result = solve_crowd(fighters, libraries, settings, workers=workers)
+        result = solve_crowd(fighters, libraries, settings, workers=workers,
+                             solver=timed_solver if record else None,
+                             progress=split if record else None)
         wall = time.perf_counter() - started
-    return result, wall, usage.cpu_seconds, usage.peak
+    return result, wall, usage.cpu_seconds, usage.peak, windows
 
 
 def identical(a: records.BoutResult, b: records.BoutResult) -> bool:
@@ -147,9 +191,15 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.fps:g} fps, depth {args.depth}, windows of {settings.regroup_interval:g} s, "
           f"libraries {actions} actions", flush=True)
     load_before = os.getloadavg()[0]
-    one, wall_one, cpu_one, _ = timed_solve(fighters, libraries, settings, workers=1)
+    one, wall_one, cpu_one, _, per_window = timed_solve(fighters, libraries, settings, workers=1,
+                                                       record=True)
     print(f"  {args.fighters} fighters, 1 worker: {wall_one:.1f} s", flush=True)
-    two, wall_two, cpu_two, memory_small = timed_solve(fighters, libraries, settings, workers=2)
+    task_cpu = sum(seconds for tasks in per_window for _, seconds in tasks)
+    parent_cpu = max(cpu_one - task_cpu, 0.0)
+    model_one = modelled_wall(per_window, 1, parent_cpu)
+    model_two = modelled_wall(per_window, 2, parent_cpu)
+    two, wall_two, cpu_two, memory_small, _ = timed_solve(fighters, libraries, settings,
+                                                          workers=2)
     print(f"  {args.fighters} fighters, 2 workers: {wall_two:.1f} s", flush=True)
     animated = args.seconds * args.fighters / 2
     crowd = one.stats["crowd"]
@@ -157,7 +207,12 @@ def main(argv: list[str] | None = None) -> int:
         (f"wall, {args.fighters} fighters, 1 worker", f"{wall_one:.1f} s", ""),
         (f"wall, {args.fighters} fighters, 2 workers", f"{wall_two:.1f} s", "<= 120 s"),
         ("speed-up 1 -> 2 workers", f"{wall_one / wall_two:.2f}x", ">= 1.7x"),
-        ("CPU s, 1 worker / 2 workers", f"{cpu_one:.0f} / {cpu_two:.0f}", ""),
+        ("CPU s, 1 worker / 2 workers", f"{cpu_one:.0f} / {cpu_two:.0f}",
+         "equal: no work duplicated"),
+        ("model, 2 dedicated cores: wall", f"{model_two:.1f} s", "<= 120 s"),
+        ("model, 2 dedicated cores: speed-up", f"{model_one / model_two:.2f}x", ">= 1.7x"),
+        ("largest group, CPU s", f"{max((s for t in per_window for _, s in t), default=0):.2f}",
+         ""),
         ("CPU s per pair-second of animation, 1 worker", f"{cpu_one / animated:.3f}", ""),
         ("identical arrays, 1 and 2 workers", str(identical(one, two)), "True"),
         (f"peak memory, {args.fighters} fighters, 2 workers", f"{memory_small / 2**30:.2f} GB",
@@ -170,11 +225,15 @@ def main(argv: list[str] | None = None) -> int:
          f"{crowd['longest_idle_with_free_opponent_s']:.1f} s", "a few s"),
         ("longest out of reach while an opponent is free",
          f"{crowd['longest_out_of_reach_with_free_opponent_s']:.1f} s", ""),
+        ("closest hips of different groups",
+         f"{crowd['closest_hips_across_groups_m'] or float('inf'):.2f} m", ">= 0.6 m"),
+        ("frames where bodies of different groups touch",
+         f"{100 * crowd['share_frames_bodies_touch_across_groups']:.1f} %", "~0"),
     ]
     if args.large:
         large = brawl_fighters(args.large, libraries, args.depth)
-        _, wall_large, cpu_large, memory_large = timed_solve(large, libraries, settings,
-                                                             workers=2)
+        _, wall_large, cpu_large, memory_large, _ = timed_solve(large, libraries, settings,
+                                                                workers=2)
         print(f"  {args.large} fighters, 2 workers: {wall_large:.1f} s", flush=True)
         rows += [
             (f"wall, {args.large} fighters, 2 workers", f"{wall_large:.1f} s", ""),

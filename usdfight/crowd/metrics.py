@@ -1,4 +1,5 @@
-"""Figures of a solved crowd: how often fighters switch opponents and how long they wait.
+"""Figures of a solved crowd: how often fighters switch opponents, how long they wait, and
+how close fighters of different groups come (they do not see each other).
 
 These go into ``BoutResult.stats["crowd"]`` and the crowd benchmark. Every figure is
 computed from the saved pieces and motions, so it is the same for any backend.
@@ -54,6 +55,43 @@ def out_of_reach_frames(motions: list[records.FighterMotion], fighters: list[rec
     return out
 
 
+BODY_CONTACT_M = 0.6
+"""Hips closer than this belong to bodies that touch: fighters of different groups that come
+this close pass through each other (no group's planner sees the other)."""
+
+
+def closest_across_groups(window_pieces: list[list], motions: list[records.FighterMotion],
+                          windows, stride: int = 1,
+                          contact: float = BODY_CONTACT_M) -> tuple[float, float]:
+    """How close fighters of different fight groups come: ``(smallest hips distance in
+    metres, share of sampled frames with some such pair under contact metres)``, over frames
+    sampled every ``stride`` (each window's groups, idle fighters counted apart)."""
+    from usdfight.motion.skeleton import fk
+
+    order = {m.fighter: i for i, m in enumerate(motions)}
+    frames = np.arange(0, motions[0].lrot.shape[0], stride) if motions else np.zeros(0, int)
+    if len(motions) < 2 or not len(frames):
+        return float("inf"), 0.0
+    hips = np.stack([fk(m.lrot[frames], m.lpos[frames], m.skeleton.parents)[1]
+                     [:, m.joints.hips][:, [0, 2]] for m in motions], axis=1)  # (F', N, 2)
+    group = np.full((len(frames), len(motions)), -1, dtype=np.int64)
+    for pieces, window in zip(window_pieces, windows):
+        rows = (frames >= window.start) & (frames <= window.stop)
+        for g, piece in enumerate(pieces):
+            for member in piece.members:
+                group[rows, order[member]] = window.index * 100_000 + g
+    closest = float("inf")
+    touching = 0
+    for f in range(len(frames)):
+        gaps = np.linalg.norm(hips[f, :, None] - hips[f, None], axis=-1)
+        apart = group[f, :, None] != group[f, None, :]
+        if apart.any():
+            nearest = float(gaps[apart].min())
+            closest = min(closest, nearest)
+            touching += nearest < contact
+    return closest, touching / len(frames)
+
+
 def crowd_figures(window_pieces: list[list], fighters: list[records.Fighter],
                   motions: list[records.FighterMotion], settings, windows) -> dict:
     """Figures of a crowd solve: windows, groups per window, opponent switches, the longest
@@ -96,6 +134,7 @@ def crowd_figures(window_pieces: list[list], fighters: list[records.Fighter],
             longest_idle = max(longest_idle, run)
     stride = max(round(settings.fps / 10), 1)
     reach = out_of_reach_frames(motions, fighters, settings.grouping_radius, stride)
+    closest, touching = closest_across_groups(window_pieces, motions, windows, stride)
     return {
         "windows": len(window_pieces),
         "groups_per_window": groups_per_window,
@@ -104,4 +143,6 @@ def crowd_figures(window_pieces: list[list], fighters: list[records.Fighter],
         "longest_idle_with_free_opponent_s": round(float(longest_idle), 6),
         "longest_out_of_reach_with_free_opponent_s":
             round(longest_run(reach) * stride / settings.fps, 6),
+        "closest_hips_across_groups_m": round(closest, 6) if np.isfinite(closest) else None,
+        "share_frames_bodies_touch_across_groups": round(touching, 6),
     }
