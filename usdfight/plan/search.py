@@ -449,19 +449,23 @@ def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
 
 def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur: np.ndarray,
                  x0: float, z0: float, hc: np.ndarray) -> np.ndarray:
-    """``(m,)`` whether a candidate's hips come within :data:`PENETRATION` of another's.
+    """``(m,)`` whether a candidate's hips come within :data:`PENETRATION` of an opponent's.
 
-    Tested at every sampled instant of the candidate after its launch against every other
-    avatar where its known motion puts it (its last pose once its action ends), so a pair
-    of actions that crosses bodies mid-way is caught, not only one that ends inside.
+    Tested at every sampled instant of the candidate after its launch against every
+    opponent where its known motion puts it (its last pose once its action ends), so a pair
+    of actions that crosses bodies mid-way is caught, not only one that ends inside (in a
+    chase: the middle and last instants).
     """
     table = ctx.tables[chooser]
-    times = state.avatars[chooser].end + dur[:, None] * np.linspace(0.0, 1.0, K)[None, 1:]
-    bx, bz = _yaw_apply(hc[:, None], table.hips_path[cand, 1:, 0], table.hips_path[cand, 1:, 1])
+    # A chase tests the middle and the end only: a chaser's catching run passes close to the
+    # runaway by design, and testing every instant makes two chasers slower than one.
+    samples = np.array([K // 2, K - 1]) if ctx.chase else np.arange(1, K)
+    times = state.avatars[chooser].end + dur[:, None] * (samples / (K - 1))[None, :]
+    bx, bz = _yaw_apply(hc[:, None], table.hips_path[cand][:, samples, 0],
+                        table.hips_path[cand][:, samples, 1])
     close = np.zeros(len(cand), dtype=bool)
-    for other, avatar in enumerate(state.avatars):
-        if other == chooser:
-            continue
+    for other in ctx.opponents[chooser]:
+        avatar = state.avatars[other]
         px, pz, _ = position_at(ctx.tables[other], avatar, times)
         close |= (np.hypot(x0 + bx - px, z0 + bz - pz) < PENETRATION).any(axis=1)
     return close
