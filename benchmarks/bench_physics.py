@@ -13,7 +13,7 @@ planner's preferred distance), so the kinematic bodies pass through each other, 
 synthetic head hit every ``--hit-every`` seconds (alternately, 7 m/s). Run:
 
     /work/venv/bin/python benchmarks/bench_physics.py [--shots GLOB ...] [--no-cmu]
-        [--seconds 20] [--gap 0.6 0.85]
+        [--seconds 20] [--gap 0.6 0.85] [--no-speed-limit]
 
 Figures are measured on the written joint arrays (forward kinematics of the output local
 rotations and translations); the kinematic column is the staged input itself.
@@ -46,8 +46,12 @@ MOCAP = REPO.parent / "shared" / "mocap"
 TAKES = ("cmu_14_01_boxing_subject14.bvh", "cmu_13_17_boxing_subject13.bvh")
 
 
-def measure(sources, gap: float, seconds: float, hit_every: float) -> list[tuple]:
-    """``(figure, off, on, goal)`` rows for the two takes staged ``gap`` metres apart."""
+def measure(sources, gap: float, seconds: float, hit_every: float,
+            speed_limit: bool = True) -> list[tuple]:
+    """``(figure, off, on, goal)`` rows for the two takes staged ``gap`` metres apart.
+
+    With ``speed_limit``, physics gets each take's 99.9th percentile joint speed as limit.
+    """
     fps = sources[0].fps
     frames = int(seconds * fps)
     joints = [detect_joints(c.skeleton) for c in sources]
@@ -59,11 +63,14 @@ def measure(sources, gap: float, seconds: float, hit_every: float) -> list[tuple
     planned = [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in motions]
     support = [foot_contacts(g, fps, m.joints) for g, m in zip(planned, motions)]
 
-    simulate_particles([m for m in motions], events[:1], fps, support)  # compile, warm caches
+    limits = ([metrics.speed_percentile([c.lrot], fps) for c in sources] if speed_limit
+              else None)
+    simulate_particles([m for m in motions], events[:1], fps, support,
+                       speed_limits=limits)  # compile, warm caches
     start = time.process_time()
-    physical, particles = simulate_particles(motions, events, fps, support)
+    physical, particles = simulate_particles(motions, events, fps, support, speed_limits=limits)
     cpu = time.process_time() - start
-    unstruck = simulate_particles(motions, [], fps, support)[0]
+    unstruck = simulate_particles(motions, [], fps, support, speed_limits=limits)[0]
     written = [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in physical]
     written_unstruck = [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in unstruck]
     fighter_seconds = len(motions) * frames / fps
@@ -147,8 +154,11 @@ def _struck_part(body, gpos_frame: np.ndarray, point: np.ndarray) -> str:
     return body.part[int(np.argmin(gap))]
 
 
-def measure_shot(shot: Path, work: Path) -> dict:
-    """Issue 7's figures for one solved shot, off and on, measured on the read-back USD."""
+def measure_shot(shot: Path, work: Path, speed_limit: bool = True) -> dict:
+    """Issue 7's figures for one solved shot, off and on, measured on the read-back USD.
+
+    With ``speed_limit``, physics gets the source libraries' 99.9th percentile joint speeds.
+    """
     from usdfight import plan
     from usdfight.physics.bodies import fighter_bodies
     from usdfight.usd.output import write_result
@@ -161,9 +171,15 @@ def measure_shot(shot: Path, work: Path) -> dict:
                                 setup.seed)
     motions = kinematic.motions
     bodies = fighter_bodies(motions, setup.fighters)
-    simulate_particles(motions, kinematic.events, fps, bodies=bodies)  # compile, warm caches
+    source_p999 = {name: metrics.speed_percentile([t.lrot for t in library.takes], library.fps)
+                   for name, library in setup.libraries.items()}
+    limits = ([source_p999[f.library] for f in setup.fighters] if speed_limit
+              else None)
+    simulate_particles(motions, kinematic.events, fps, bodies=bodies,
+                       speed_limits=limits)  # compile, warm caches
     start = time.process_time()
-    physical, particles = simulate_particles(motions, kinematic.events, fps, bodies=bodies)
+    physical, particles = simulate_particles(motions, kinematic.events, fps, bodies=bodies,
+                                             speed_limits=limits)
     cpu = time.process_time() - start
     written = {}
     for label, result in (("off", kinematic),
@@ -187,11 +203,6 @@ def measure_shot(shot: Path, work: Path) -> dict:
     fig["drift"] = {k: np.concatenate([metrics.support_drift(x, s, m.joints, "toe")
                                        for x, s, m in zip(g, support, motions)])
                     for k, g in gpos.items()}
-    source_p999 = {}
-    for name, library in setup.libraries.items():
-        every = np.concatenate([metrics.angular_speeds(t.lrot, library.fps).ravel()
-                                for t in library.takes])
-        source_p999[name] = np.percentile(every, 99.9)
     speeds = {"off": [], "on": []}
     for i, (fighter, motion) in enumerate(zip(setup.fighters, motions)):
         keep = metrics.away_from_hits(frames, fps, kinematic.events, motion.fighter)[1:]
@@ -204,6 +215,14 @@ def measure_shot(shot: Path, work: Path) -> dict:
                          for k, rows in speeds.items()}
     fig["speed_made"] = sum(int(((on > lim) & (off <= lim)).sum())
                             for (off, lim), (on, _) in zip(speeds["off"], speeds["on"]))
+    fig["speed_made_at"] = []
+    for motion, (off, lim), (on, _) in zip(motions, speeds["off"], speeds["on"]):
+        step = np.nonzero(metrics.away_from_hits(frames, fps, kinematic.events,
+                                                 motion.fighter)[1:])[0]
+        names = motion.skeleton.names
+        for r, j in zip(*np.nonzero((on > lim) & (off <= lim))):
+            fig["speed_made_at"].append((motion.fighter, names[j], int(step[r]) + 1,
+                                         float(off[r, j]), float(on[r, j]), float(lim)))
     index = {m.fighter: i for i, m in enumerate(motions)}
     pushes = []
     for event in kinematic.events:
@@ -277,13 +296,15 @@ def main() -> int:
                         help="shot files or globs under the repository (default: demo and "
                              "scenarios); none skips the section")
     parser.add_argument("--no-cmu", action="store_true", help="skip the CMU staging section")
+    parser.add_argument("--no-speed-limit", action="store_true",
+                        help="simulate without the source's joint speed limit (diagnosis)")
     args = parser.parse_args()
     shots = sorted({p for pattern in args.shots for p in REPO.glob(pattern)})
     if shots:
         figures = {}
         with tempfile.TemporaryDirectory() as work:
             for shot in shots:
-                figures[shot.stem] = fig = measure_shot(shot, Path(work))
+                figures[shot.stem] = fig = measure_shot(shot, Path(work), not args.no_speed_limit)
                 print(f"{shot.relative_to(REPO)}: penetration {100 * fig['pen']['off'].max():.2f}"
                       f" -> {100 * fig['pen']['on'].max():.2f} cm, joints vs particles "
                       f"{100 * fig['particles']:.2f} cm, drift {100 * fig['drift']['on'].max():.2f}"
@@ -291,6 +312,9 @@ def main() -> int:
                       f"{fig['speed_ratio']['on']:.2f}x source, "
                       f"{1000 * fig['cpu'] / fig['fighter_seconds']:.1f} ms/fighter-s",
                       flush=True)
+                for fighter, joint, frame, off, on, lim in fig["speed_made_at"]:
+                    print(f"  physics-made speed: {fighter} {joint} frame {frame}: "
+                          f"{off:.1f} -> {on:.1f} rad/s (source p99.9 {lim:.1f})")
         print(f"\n{len(shots)} solved shots written and read back through UsdSkel; "
               "off = --no-physics, on = physics")
         print_rows(shot_table(figures))
@@ -302,7 +326,8 @@ def main() -> int:
         print(f"CMU takes not found in {MOCAP}; nothing to measure", file=sys.stderr)
         return 2
     sources = [read_bvh(p) for p in paths]
-    tables = [measure(sources, gap, args.seconds, args.hit_every) for gap in args.gap]
+    tables = [measure(sources, gap, args.seconds, args.hit_every,
+                      not args.no_speed_limit) for gap in args.gap]
     print(f"CMU 14_01 vs 13_17 face to face, {args.seconds:g} s at {sources[0].fps:g} fps, "
           f"a 7 m/s head hit every {args.hit_every:g} s; off = kinematic, on = physics")
     header = "".join(f"{f'off @{g:g} m':>12s}{f'on @{g:g} m':>11s}" for g in args.gap)

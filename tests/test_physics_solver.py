@@ -11,7 +11,7 @@ from usdfight.motion.rotations import quat_from_yaw
 from usdfight.motion.skeleton import fk
 from usdfight.physics import PhysicsParams, simulate
 from usdfight.physics.bodies import body_capsules, max_penetration
-from usdfight.physics.metrics import bone_length_error, head_push_along_impulse
+from usdfight.physics.metrics import angular_speeds, bone_length_error, head_push_along_impulse
 from usdfight.physics.retarget import positions_to_motion
 from usdfight.physics.solver import simulate_particles
 from usdfight.records import Event, FighterMotion
@@ -148,3 +148,39 @@ def test_stiffer_tracking_returns_sooner_after_a_hit():
         (out,) = simulate([motion], [event], 60.0, support=support, params=params)
         offsets.append(np.linalg.norm(world(out)[30] - world(motion)[30], axis=-1).max())
     assert offsets[1] < offsets[0]
+
+
+def snapped_arm(motion: FighterMotion, frame: int) -> FighterMotion:
+    """A copy of ``motion`` whose left upper arm turns 90 degrees about z at ``frame``."""
+    lrot = motion.lrot.copy()
+    lrot[frame:, 11] = [0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)]
+    return FighterMotion(motion.fighter, motion.skeleton, motion.joints, lrot, motion.lpos)
+
+
+def test_speed_limit_slows_a_joint_physics_snaps_unless_near_a_hit_or_the_plan_does_it():
+    plan = standing("/A", 0.0, 0.0)
+    grot = fk(plan.lrot, plan.lpos, plan.skeleton.parents)[0]
+    simulated = world(snapped_arm(plan, 10))
+    limit = 5.0  # rad/s; the snap turns pi/2 rad in one 60 fps frame (94 rad/s)
+    slowed = positions_to_motion(plan, simulated, grot, 60.0, limit, lag_tolerance_m=1.0)
+    assert angular_speeds(slowed.lrot, 60.0).max() <= limit
+    assert np.abs(world(slowed)[-1] - simulated[-1]).max() < 1e-6  # it catches up
+    near_hit = np.zeros(40, dtype=bool)
+    near_hit[8:13] = True
+    free = positions_to_motion(plan, simulated, grot, 60.0, limit, near_hit, 1.0)
+    assert angular_speeds(free.lrot, 60.0)[9, 11] > 90.0
+    snapping_plan = snapped_arm(plan, 10)
+    grot_snapping = fk(snapping_plan.lrot, snapping_plan.lpos, plan.skeleton.parents)[0]
+    followed = positions_to_motion(snapping_plan, simulated, grot_snapping, 60.0, limit,
+                                   lag_tolerance_m=1.0)
+    assert np.abs(world(followed) - simulated).max() < 1e-6
+
+
+def test_speed_limit_never_leaves_a_joint_further_behind_its_particle_than_the_tolerance():
+    plan = standing("/A", 0.0, 0.0)
+    grot = fk(plan.lrot, plan.lpos, plan.skeleton.parents)[0]
+    simulated = world(snapped_arm(plan, 10))
+    held = positions_to_motion(plan, simulated, grot, 60.0, 5.0, lag_tolerance_m=0.005)
+    assert np.linalg.norm(world(held) - simulated, axis=-1).max() <= 0.005 + 1e-9
+    speeds = angular_speeds(held.lrot, 60.0)[:, 11]
+    assert speeds[9] < np.pi / 2 * 60.0  # it still lags, by the tolerance

@@ -290,10 +290,14 @@ def _simulate_physics(result, setup):
     import dataclasses
 
     from usdfight.physics.bodies import fighter_bodies
+    from usdfight.physics.metrics import speed_percentile
     from usdfight.physics.solver import simulate
 
+    sources = {name: speed_percentile([t.lrot for t in library.takes], library.fps)
+               for name, library in setup.libraries.items()}
     motions = simulate(result.motions, result.events, result.fps,
-                       bodies=fighter_bodies(result.motions, setup.fighters))
+                       bodies=fighter_bodies(result.motions, setup.fighters),
+                       speed_limits=[sources[f.library] for f in setup.fighters])
     return dataclasses.replace(result, motions=motions)
 
 

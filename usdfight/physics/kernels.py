@@ -199,7 +199,8 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 
 @njit(cache=True)
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-           seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
+           seg_radius, seg_rigid, pair_i, pair_j, floor, pinned, plan, anchor, apex,
+           apex_height,
            leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
            dt):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
@@ -289,8 +290,12 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             # Line parameters of the contact points on joint_a -> joint_b (spheres: 0).
             u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
             v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
-            gia, gib = 1.0 - u, u
-            gja, gjb = 1.0 - v, v
+            # A rigid segment (``seg_rigid`` 1: a foot) is pushed as a whole, so a kick
+            # stopped at the opponent's surface stops the limb rather than bending it back
+            # at the ankle faster than any captured motion.
+            ri, rj = seg_rigid[si], seg_rigid[sj]
+            gia, gib = 1.0 - u + ri * u, u + ri * (1.0 - u)
+            gja, gjb = 1.0 - v + rj * v, v + rj * (1.0 - v)
             if ia == ib:
                 gia, gib = 1.0, 0.0
             if ja == jb:
@@ -491,7 +496,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                seg_ta, seg_tb, seg_radius, seg_fighter, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
                impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory,
-               core_i, core_j, max_push_speed):
+               core_i, core_j, max_push_speed, seg_rigid):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -553,7 +558,8 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
         _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
                            leg_ball, leg_reach, foot_reach, reach_share)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
+               seg_radius, seg_rigid, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held,
+               plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
                iterations, max_push_speed * dt, pushed, plan_velocity, dt)
         for p in range(count):
@@ -569,4 +575,46 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                 if k == 0:
                     error_prev[p, c] = error[p, c]
                 out[k, p, c] = x[p, c]
+    return out
+
+
+@njit(cache=True)
+def limit_rotation_steps(rotations, max_step, max_lag):
+    """``rotations`` ``(F, 4)`` (xyzw) turning at most ``max_step[f]`` rad into frame f.
+
+    Frame by frame, a rotation further than ``max_step`` ``(F,)`` from the previous written
+    one is slerped toward it, so it lags and then catches up, but never by more than
+    ``max_lag`` ``(F,)`` rad (the turn then grows to keep up); frame 0 is kept.
+    """
+    frames = rotations.shape[0]
+    out = np.empty_like(rotations)
+    out[0] = rotations[0]
+    for f in range(1, frames):
+        target = rotations[f].copy()
+        dot = 0.0
+        for c in range(4):
+            dot += out[f - 1, c] * target[c]
+        if dot < 0.0:
+            target = -target
+            dot = -dot
+        half = math.acos(min(dot, 1.0))
+        step = max(max_step[f], 2.0 * half - max_lag[f])
+        if 2.0 * half <= step or half < 1e-12:
+            out[f] = rotations[f]
+            continue
+        share = step / (2.0 * half)
+        sine = math.sin(half)
+        a = math.sin((1.0 - share) * half) / sine
+        b = math.sin(share * half) / sine
+        norm = 0.0
+        for c in range(4):
+            out[f, c] = a * out[f - 1, c] + b * target[c]
+            norm += out[f, c] * out[f, c]
+        norm = math.sqrt(norm)
+        sign = 1.0
+        if (out[f, 0] * rotations[f, 0] + out[f, 1] * rotations[f, 1]
+                + out[f, 2] * rotations[f, 2] + out[f, 3] * rotations[f, 3]) < 0.0:
+            sign = -1.0
+        for c in range(4):
+            out[f, c] *= sign / norm
     return out

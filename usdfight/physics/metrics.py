@@ -55,6 +55,15 @@ def angular_speeds(lrot: np.ndarray, fps: float) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0)) * fps
 
 
+def speed_percentile(rotations: list[np.ndarray], fps: float, percent: float = 99.9) -> float:
+    """``percent``-th percentile of every joint's angular speed over takes ``(F, J, 4)``, rad/s.
+
+    All takes are at ``fps``; takes of a single frame add nothing.
+    """
+    speeds = [angular_speeds(r, fps).ravel() for r in rotations if r.shape[0] > 1]
+    return float(np.percentile(np.concatenate(speeds), percent)) if speeds else 0.0
+
+
 def away_from_hits(frame_count: int, fps: float, events: list[Event], fighter: str,
                    window_s: float = 0.2) -> np.ndarray:
     """``(F,)`` bool: frames further than ``window_s`` seconds from a hit on or by ``fighter``."""

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from usdfight.motion.rotations import quat_apply, quat_between, quat_inv, quat_mul, quat_normalize
+from usdfight.physics.kernels import limit_rotation_steps
 from usdfight.records import FighterMotion
 
 _ALIAS_BONE_M = 1e-4
@@ -32,12 +33,43 @@ def _kabsch(planned: np.ndarray, simulated: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(rotation).as_quat()
 
 
+SPEED_MARGIN = 0.98
+"""Share of the speed limit the limiter aims at, so float32 USD read-back stays under it."""
+LAG_TOLERANCE_M = 0.005
+"""Furthest, metres, a speed-limited joint may leave its children's bones behind their
+simulated joints: past it the joint turns faster (a limb stopped by a contact must turn)."""
+
+
+def step_allowance(planned_lrot: np.ndarray, fps: float, speed_limit: float,
+                   free: np.ndarray) -> np.ndarray:
+    """``(F,)`` largest turn, rad, a joint may make into each frame of ``planned_lrot`` ``(F, 4)``.
+
+    The larger of ``SPEED_MARGIN`` times ``speed_limit`` (rad/s) and the plan's own speed
+    into that frame; unlimited (inf) on frame 0 and where ``free`` ``(F,)`` is set.
+    """
+    dot = np.abs(np.sum(planned_lrot[1:] * planned_lrot[:-1], axis=-1))
+    planned_step = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+    allowed = np.full(planned_lrot.shape[0], np.inf)
+    allowed[1:] = np.maximum(SPEED_MARGIN * speed_limit / fps, planned_step)
+    allowed[np.asarray(free, dtype=bool)] = np.inf
+    return allowed
+
+
 def positions_to_motion(motion: FighterMotion, simulated: np.ndarray,
-                        planned_grot: np.ndarray) -> FighterMotion:
+                        planned_grot: np.ndarray, fps: float | None = None,
+                        speed_limit: float | None = None,
+                        free: np.ndarray | None = None,
+                        lag_tolerance_m: float = LAG_TOLERANCE_M) -> FighterMotion:
     """A copy of ``motion`` whose joints follow ``simulated`` ``(F, J, 3)`` world positions (m).
 
     ``planned_grot`` ``(F, J, 4)`` are the planned world rotations, whose twists are kept.
     Root translation comes from the simulated root; other local translations are unchanged.
+    With ``speed_limit`` (rad/s, at ``fps`` frames per second), no joint's local rotation
+    turns faster than the larger of it and the plan's own speed on that frame, except on
+    frames where ``free`` ``(F,)`` is set (around hits): a faster turn is slerped toward the
+    previous frame and catches up later, though never so far behind that a child bone's end
+    lags more than ``lag_tolerance_m`` metres (then it turns as fast as it must); children
+    then aim from the limited parent.
     """
     skeleton = motion.skeleton
     parents = skeleton.parents
@@ -76,6 +108,13 @@ def positions_to_motion(motion: FighterMotion, simulated: np.ndarray,
         # Stay in the planned quaternion's hemisphere so interpolation downstream is smooth.
         flip = np.sum(local * motion.lrot[:, j], axis=-1) < 0.0
         local[flip] *= -1.0
+        if speed_limit is not None and below:
+            allowed = step_allowance(motion.lrot[:, j], float(fps), float(speed_limit),
+                                     np.zeros(frames, dtype=bool) if free is None else free)
+            reach = max(float(lengths[c]) for c in below)
+            max_lag = np.full(frames, lag_tolerance_m / reach)
+            local = limit_rotation_steps(np.ascontiguousarray(local), allowed, max_lag)
+            grot[:, j] = local if parent_rot is None else quat_mul(parent_rot, local)
         lrot[:, j] = local
     return FighterMotion(motion.fighter, skeleton, motion.joints, lrot, lpos, motion.team,
                          list(motion.launches), dict(motion.summary))

@@ -55,6 +55,7 @@ from usdfight.errors import BadInput
 from usdfight.motion.skeleton import fk
 from usdfight.physics.bodies import BodyModel, body_capsules, segment_closest_params
 from usdfight.physics.kernels import run_frames
+from usdfight.physics.metrics import away_from_hits
 from usdfight.physics.retarget import positions_to_motion
 from usdfight.records import Event, FighterMotion
 
@@ -63,6 +64,10 @@ log = logging.getLogger(__name__)
 _ALIAS_BONE_M = 1e-4
 CORE_PARTS = ("torso", "pelvis", "neck", "head")
 """Capsules whose overlap moves whole fighters apart (a rigid shift) before limbs are pushed."""
+RIGID_PARTS = ("foot",)
+"""Capsules a contact pushes as a whole (both joints alike) rather than turning them about
+their joint: a kick stopped on the opponent's surface stops the foot instead of bending it
+back at the ankle faster than anything in the capture (hands are spheres already)."""
 WATER_KG_M3 = 1000.0
 """Body density for particle masses, kg per cubic metre."""
 PARTICLE_BASE_KG = 0.2
@@ -101,6 +106,11 @@ class PhysicsParams:
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
+
+
+HIT_FREE_S = 0.2
+"""Seconds either side of a landed hit on or by a fighter in which joint speed is not limited
+(issue 7's window: a struck head may snap faster than anything in the capture)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -363,7 +373,8 @@ def _distribute(target: np.ndarray, a: int, b: int, line_t: float, change: np.nd
 
 def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
              support: list[np.ndarray] | None = None, params: PhysicsParams | None = None,
-             bodies: list[BodyModel] | None = None) -> list[FighterMotion]:
+             bodies: list[BodyModel] | None = None,
+             speed_limits: list[float] | None = None) -> list[FighterMotion]:
     """Physically corrected copies of ``motions`` (same skeletons, frames, fps).
 
     ``motions`` hold ``(F, J, 4)`` local rotations and ``(F, J, 3)`` translations (metres) at
@@ -372,14 +383,19 @@ def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
     gives per fighter ``(F, 2)`` bool left/right foot contact of the planned motion
     (computed with :func:`usdfight.analysis.contacts.foot_contacts` when ``None``);
     ``bodies`` default to :func:`usdfight.physics.bodies.body_capsules` of each skeleton.
+    ``speed_limits`` (rad/s per fighter, normally the 99.9th percentile joint speed of the
+    fighter's source capture, :func:`usdfight.physics.metrics.speed_percentile`; ``None``,
+    the default, limits nothing): further than ``HIT_FREE_S`` from the fighter's landed hits,
+    no written joint turns faster than the larger of its limit and the plan's own speed.
     """
-    return simulate_particles(motions, events, fps, support, params, bodies)[0]
+    return simulate_particles(motions, events, fps, support, params, bodies, speed_limits)[0]
 
 
 def simulate_particles(motions: list[FighterMotion], events: list[Event], fps: float,
                        support: list[np.ndarray] | None = None,
                        params: PhysicsParams | None = None,
-                       bodies: list[BodyModel] | None = None
+                       bodies: list[BodyModel] | None = None,
+                       speed_limits: list[float] | None = None
                        ) -> tuple[list[FighterMotion], list[np.ndarray]]:
     """:func:`simulate`, also returning each fighter's simulated joint positions ``(F, J, 3)``."""
     if not motions:
@@ -403,10 +419,14 @@ def simulate_particles(motions: list[FighterMotion], events: list[Event], fps: f
         plan[:, glob] = gpos  # aliased joints write the same position as their owner
     particles = run_particles(system, plan, events, [m.fighter for m in motions], fps,
                               support, params)
+    if speed_limits is None:
+        speed_limits = [None] * len(motions)
     out, positions = [], []
-    for motion, glob, (grot, _) in zip(motions, system.particle_of_joint, plan_joints):
+    for motion, glob, (grot, _), limit in zip(motions, system.particle_of_joint, plan_joints,
+                                              speed_limits):
         positions.append(particles[:, glob])
-        out.append(positions_to_motion(motion, positions[-1], grot))
+        free = ~away_from_hits(frames, fps, events, motion.fighter, HIT_FREE_S)
+        out.append(positions_to_motion(motion, positions[-1], grot, fps, limit, free))
     return out, positions
 
 
@@ -437,4 +457,5 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
         float(params.push_inelastic), pair_i[core_pairs].astype(np.int64),
-        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed))
+        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed),
+        np.isin(np.asarray(system.seg_part), RIGID_PARTS).astype(float))
