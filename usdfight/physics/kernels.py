@@ -199,8 +199,7 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 
 @njit(cache=True)
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-           seg_radius, seg_rigid, pair_i, pair_j, floor, pinned, plan, anchor, apex,
-           apex_height,
+           seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
            leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
            dt):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
@@ -290,12 +289,8 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             # Line parameters of the contact points on joint_a -> joint_b (spheres: 0).
             u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
             v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
-            # A rigid segment (``seg_rigid`` 1: a foot) is pushed as a whole, so a kick
-            # stopped at the opponent's surface stops the limb rather than bending it back
-            # at the ankle faster than any captured motion.
-            ri, rj = seg_rigid[si], seg_rigid[sj]
-            gia, gib = 1.0 - u + ri * u, u + ri * (1.0 - u)
-            gja, gjb = 1.0 - v + rj * v, v + rj * (1.0 - v)
+            gia, gib = 1.0 - u, u
+            gja, gjb = 1.0 - v, v
             if ia == ib:
                 gia, gib = 1.0, 0.0
             if ja == jb:
@@ -496,7 +491,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                seg_ta, seg_tb, seg_radius, seg_fighter, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
                impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory,
-               core_i, core_j, max_push_speed, seg_rigid):
+               core_i, core_j, max_push_speed):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -558,8 +553,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
         _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
                            leg_ball, leg_reach, foot_reach, reach_share)
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-               seg_radius, seg_rigid, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held,
-               plan[k],
+               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
                iterations, max_push_speed * dt, pushed, plan_velocity, dt)
         for p in range(count):

@@ -64,10 +64,6 @@ log = logging.getLogger(__name__)
 _ALIAS_BONE_M = 1e-4
 CORE_PARTS = ("torso", "pelvis", "neck", "head")
 """Capsules whose overlap moves whole fighters apart (a rigid shift) before limbs are pushed."""
-RIGID_PARTS = ("foot",)
-"""Capsules a contact pushes as a whole (both joints alike) rather than turning them about
-their joint: a kick stopped on the opponent's surface stops the foot instead of bending it
-back at the ankle faster than anything in the capture (hands are spheres already)."""
 WATER_KG_M3 = 1000.0
 """Body density for particle masses, kg per cubic metre."""
 PARTICLE_BASE_KG = 0.2
@@ -457,5 +453,4 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
         float(params.push_inelastic), pair_i[core_pairs].astype(np.int64),
-        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed),
-        np.isin(np.asarray(system.seg_part), RIGID_PARTS).astype(float))
+        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed))
