@@ -7,7 +7,9 @@ bones below it (the hips) turns by the rotation that best maps its planned bones
 simulated ones (Kabsch). A joint with none keeps its planned local rotation. Aiming from
 the written parent rather than the simulated one keeps errors from adding up down a chain;
 bone lengths are the skeleton's exactly, since only rotations and the root translation
-change.
+change. Given a speed limit (the source capture's 99.9th percentile joint speed), each
+joint's local rotation is then held to the larger of it and the plan's own speed away from
+hits, lagging its particles by at most ``LAG_TOLERANCE_M``.
 """
 
 from __future__ import annotations
