@@ -154,3 +154,18 @@ def test_overlapping_group_members_are_pushed_just_apart():
     assert np.allclose(out.mean(axis=0), positions.mean(axis=0))
     apart = np.array([[0.0, 0.0], [1.0, 0.0]])
     assert separate_overlaps(apart).tobytes() == apart.tobytes()
+
+
+def test_fighters_of_different_groups_start_a_window_apart_and_one_group_is_left_alone():
+    from usdfight.crowd.solve import APART_ACROSS_GROUPS_M, separate_across_groups
+
+    positions = np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.0], [5.0, 5.0], [5.4, 5.0]])
+    groups = np.array([0, 1, 1, 2, 2])
+    out = separate_across_groups(positions, groups)
+    for a in range(len(out)):
+        for b in range(a + 1, len(out)):
+            gap = float(np.hypot(*(out[a] - out[b])))
+            if groups[a] != groups[b]:
+                assert gap >= APART_ACROSS_GROUPS_M - 1e-9
+    assert out[3:].tobytes() == positions[3:].tobytes()  # one group: the planner's business
+    assert separate_across_groups(positions, groups).tobytes() == out.tobytes()

@@ -3,7 +3,9 @@
 :func:`solve_crowd` cuts the shot into planning windows (:mod:`usdfight.crowd.windows`),
 forms fight groups at every window start (:mod:`usdfight.crowd.grouping`), solves the
 groups of a window independently (in this process, a process pool or a Dask cluster, see
-:mod:`usdfight.crowd.parallel`), and joins every window to the last. After each window the
+:mod:`usdfight.crowd.parallel`), and joins every window to the last: the planner's end
+state of every fighter (``stats["end_states"]``) starts it in the next window, whatever
+group it lands in, so an action in progress runs on and damage adds up. After each window the
 pieces are saved atomically to a work folder, so a solve killed at any moment continues
 with ``resume=True`` from the last completed window and gives the same bytes as one that
 never stopped. Farm tasks (:mod:`usdfight.crowd.tasks`) run one shard of one window each
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from usdfight import records
 from usdfight.crowd.grouping import FightGroup, Grouping, form_groups, opponents_in_group
@@ -220,6 +223,43 @@ def separate_overlaps(positions: np.ndarray, min_distance: float = MIN_SEPARATIO
     return out
 
 
+APART_ACROSS_GROUPS_M = 1.0
+"""Fighters of different fight groups closer than this at a window start are pushed apart on
+the floor: no group's planner sees the others, and bodies whose hips come within about
+0.6 m touch. Measured on the 100-fighter brawl (12 s): without it 60 % of frames had such a
+contact (mostly teammates of neighbouring groups, every one within 1 m at its window start);
+at 0.75 m 32 %; at 1 m none, and the hips move no faster after a join than elsewhere."""
+
+
+def separate_across_groups(positions: np.ndarray, groups: np.ndarray,
+                           min_distance: float = APART_ACROSS_GROUPS_M,
+                           iterations: int = 8) -> np.ndarray:
+    """Floor positions ``(N, 2)`` metres with fighters of different ``groups`` ``(N,)`` (any
+    labels) at least ``min_distance`` apart: each close pair moves apart along its line, half
+    each, pairs in index order. Fighters of one group are left to the planner (and to
+    :func:`separate_overlaps`). Pure and deterministic; a KD-tree finds the close pairs."""
+    out = np.array(positions, dtype=float)
+    groups = np.asarray(groups)
+    for _ in range(iterations):
+        pairs = sorted(cKDTree(out).query_pairs(min_distance)) if len(out) > 1 else []
+        moved = False
+        for a, b in pairs:
+            if groups[a] == groups[b]:
+                continue
+            gap = out[b] - out[a]
+            distance = float(np.hypot(*gap))
+            if distance >= min_distance:
+                continue
+            direction = gap / distance if distance > 1e-9 else np.array([1.0, 0.0])
+            push = 0.5 * (min_distance - distance) + 1e-6
+            out[a] -= push * direction
+            out[b] += push * direction
+            moved = True
+        if not moved:
+            break
+    return out
+
+
 def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: Grouping,
                  window: Window, settings: CrowdSettings, last_window: bool) -> list[GroupTask]:
     """One task per group (and per idle fighter) of ``window``, in prim-path order."""
@@ -256,8 +296,16 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
             out[path] = initial
         return out
 
+    # fighters of different groups start apart (their planners cannot see each other)
+    label = {path: g for g, group in enumerate(grouping.groups) for path in group.members}
+    label.update({path: len(grouping.groups) + i for i, path in enumerate(grouping.idle)})
+    starts = [placed(path, ()).position for path in paths]
+    pushed = separate_across_groups(np.array(starts, dtype=float),
+                                    np.array([label[path] for path in paths]))
+    start_of = {path: (float(x), float(z)) for path, (x, z) in zip(paths, pushed)}
+
     def separated(members: tuple[records.Fighter, ...]) -> tuple[records.Fighter, ...]:
-        positions = separate_overlaps(np.array([f.position for f in members], dtype=float))
+        positions = separate_overlaps(np.array([start_of[f.path] for f in members], dtype=float))
         return tuple(dataclasses.replace(f, position=(float(x), float(z)))
                      for f, (x, z) in zip(members, positions))
 
@@ -275,7 +323,8 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
             search_frames=settings.frame_count - window.start, **common))
     for path in grouping.idle:
         tasks.append(GroupTask(
-            members=(path,), fighters=(placed(path, ()),),
+            members=(path,),
+            fighters=(dataclasses.replace(placed(path, ()), position=start_of[path]),),
             seed=group_seed(settings.seed, window.index, (path,)),
             previous_pose={path: state.poses[path]} if path in state.poses else {},
             idle=True, engaged=False, **common))

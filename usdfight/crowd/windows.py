@@ -3,9 +3,14 @@
 A crowd shot is cut into planning windows of ``fight:regroupInterval`` seconds; groups are
 re-formed at every window boundary (:mod:`usdfight.crowd.grouping`). Consecutive windows
 share their boundary frame: window k covers shot frames ``start..stop`` inclusive and window
-k+1 starts at that ``stop``. A window ``k > 0`` starts each fighter where the last window
-left it (floor position and heading) and its motion is joined to the previous window by an
-*offset blend*: the difference between the previous window's last pose and this window's
+k+1 starts at that ``stop``. A window ``k > 0`` continues the planner's bout: each fighter
+the planner solved in window k starts with its end state (``initial_states`` of
+``usdfight.plan.solve_bout``: where its hips are, the action in progress and how far in,
+a pending blow or reaction, recent launches for the repetition count, damage so far), so
+launches, hits and damage are those of one bout over both windows. What still differs is
+the pose of the first frames (synthesis starts mid-action without replaying the blend
+into it, a few centimetres), and fighters who were idle or pushed apart start afresh; so
+every window's motion is still joined to the previous window by an *offset blend*: the difference between the previous window's last pose and this window's
 first pose (per joint rotation, and every local translation) is added in full on the shared
 frame and faded out with a smoothstep over ``blend_frames`` frames. So the shared frame is
 exactly the previous pose, and the join is continuous in pose and smooth in velocity. A last
