@@ -33,10 +33,10 @@ READABLE_SHOTS = {name for name in CORPUS if name.startswith(("usd_", "solved_")
 """Stages that compose a library (and its capture animation): ingest is not run on them."""
 VALIDATE_MAY_PASS = {
     "take_cyclic_joints.usda", "take_joints_mismatch.usda", "take_nan_rotations.usda",
-    "usd_depth_absurd.usda", "usd_empty_range.usda", "usd_huge_position.usda",
-    "usd_library_empty_graph.usda", "usd_library_without_attacks.usda",
-    "usd_nan_position.usda", "usd_no_fighters.usda", "usd_overlapping_fighters.usda"}
-"""Faults in skeleton data, placement or the planner's budget, which validate does not check."""
+    "usd_library_without_attacks.usda"}
+"""Faults in take data (read by ingest) or in what the planner needs of a library, which
+validate does not check; placement, depth, frame range and library structure it reports by
+reading a shot the way solve does."""
 KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 

@@ -25,6 +25,7 @@ from usdfight.usd.stage import (
     missing_unit_metadata,
     number_value,
     open_stage,
+    prims_of_type,
     quiet_usd_diagnostics,
     relationship_targets,
     tf_message,
@@ -349,6 +350,33 @@ def validate_stage(stage: Usd.Stage, file: str = "") -> list[Problem]:
 
 
 def validate_file(path: str | os.PathLike) -> list[Problem]:
-    """Open ``path`` and return every problem; raises :class:`UnreadableFile` when it cannot."""
+    """Open ``path`` and return every problem; raises :class:`UnreadableFile` when it cannot.
+
+    A stage that is a shot (it has a FightShot prim) is also read the way ``solve``
+    reads it, so faults only solving would meet (placement, search depth, frame range,
+    library takes) are reported before a farm spends time on them.
+    """
     stage = open_stage(path, check_schemas=False)  # unregistered schemas are a reported problem
-    return validate_stage(stage, file=str(path))
+    problems = validate_stage(stage, file=str(path))
+    registered = all(p.check != "schemasNotRegistered" for p in problems)
+    if registered and prims_of_type(stage, "FightShot"):
+        problems += _solve_reading_problems(path)
+    return sorted(set(problems), key=lambda p: (p.path, p.check, p.message))
+
+
+def _solve_reading_problems(path: str | os.PathLike) -> list[Problem]:
+    """What ``usdfight solve`` would refuse while reading the shot at ``path``."""
+    from usdfight.errors import BadInput
+    from usdfight.usd.shot import read_shot
+
+    try:
+        read_shot(path)
+    except BadInput as exc:
+        message = str(exc)
+        message = message.removeprefix(f"{path}: ")
+        first = message.split(None, 1)[0] if message.strip() else ""
+        prim = first.rstrip(":").split(".", 1)[0] if first.startswith("/") else "/"
+        if first.endswith(":"):
+            message = message[len(first):].lstrip()
+        return [Problem(prim, "solveReading", message, str(path))]
+    return []
