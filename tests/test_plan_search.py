@@ -157,6 +157,38 @@ def test_defense_launched_inside_its_window_blocks_the_attack(context):
     assert [e[1] for e in events] == ["launch", "block"]
 
 
+def test_defense_is_kept_when_the_opponent_may_attack_inside_its_window(context):
+    table = context.tables[0]
+    block = int(np.flatnonzero(np.array([a.label for a in table.actions]) == "block")[0])
+    # B, 0.75 m in front of A, ends its guard 0.1 s after A chooses: a straight it launches
+    # then is countered by a block A launches now (window -0.3..0.15 s, defense minus attack).
+    soon = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                  Avatar(0.0, 0.75, np.pi, 0, -0.4, 0.1, target=0)), ((), ()))
+    assert block in expand(context, soon, 0, 0).candidates
+    # B only chooses again in 1 s: no attack it may launch is inside any window, nothing is
+    # in flight, so defending now is idle and pruned.
+    late = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                  Avatar(0.0, 0.75, np.pi, 0, -0.4, 1.0, target=0)), ((), ()))
+    kinds = table.kind[expand(context, late, 0, 0).candidates]
+    assert not (kinds == 1).any()
+
+
+def test_defender_facing_an_attack_it_cannot_beat_to_the_hit_picks_the_defense(context):
+    table = context.tables[0]
+    block = int(np.flatnonzero(np.array([a.label for a in table.actions]) == "block")[0])
+    straight = int(np.flatnonzero(np.array([a.label for a in table.actions]) == "straight")[0])
+    # B launched the straight 0.05 s ago; none of A's own attacks would land before it.
+    attacker = Avatar(0.0, 0.75, np.pi, straight, -0.05, table.duration[straight] - 0.05,
+                      hit=table.hit_time[straight] - 0.05, target=0)
+    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1), attacker), ((), ()))
+    exp, values = Searcher(context, root=0).root_values(state, 2, exact=True)
+    k = best_index(exp, values)
+    assert exp.candidates[k] == block
+    events: list = []
+    child(context, state, exp, k, events)
+    assert [e[1] for e in events] == ["launch", "block"]
+
+
 def test_simultaneous_ends_let_the_root_choose_first(context):
     state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
                    Avatar(0.0, 1.0, np.pi, 0, -0.5, 0.0, target=0)), ((), ()))

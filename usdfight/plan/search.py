@@ -304,13 +304,12 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 keep[far] = False
                 if stats is not None:
                     stats.out_of_reach += len(far)
-            threatened = any(
-                state.avatars[e].hit < math.inf and state.avatars[e].hit >= t - TIME_EPS
-                and state.avatars[e].target == chooser for e in ctx.opponents[chooser])
-            if not threatened:
-                keep &= kind != DEFENSE
+            defending = kind == DEFENSE
+            if defending.any():
+                idle = defending & ~_attack_coming(ctx, state, chooser, cand, x0, z0, t)
+                keep &= ~idle
                 if stats is not None:
-                    stats.idle_defense += int(np.sum(kind == DEFENSE))
+                    stats.idle_defense += int(idle.sum())
         close = _penetrating(ctx, state, chooser, cand, dur, x0, z0, hc)
         keep &= ~close
         if stats is not None:
@@ -433,6 +432,48 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, incoming=incoming, caught=caught,
                      catch_time=catch_time, aim=aim)
+
+
+def _attack_coming(ctx: Context, state: State, chooser: int, cand: np.ndarray, x: float,
+                   z: float, t: float) -> np.ndarray:
+    """``(m,)`` whether each candidate of ``chooser`` at time ``t`` faces an attack it may meet.
+
+    The paper's rule prunes a defense when the opponent "is neither attacking nor showing any
+    sign of attack". An opponent attacks when its launched attack is aimed at the chooser
+    and has not hit yet (every candidate may answer it). It shows a sign of attack when it
+    is in reach (hips closer than its longest attack's reach plus :data:`BODY_RADIUS`), its
+    next choice is free (not a forced reaction), and one of the attacks it may launch then
+    is countered by the candidate launched now: the offset ``t - opponent's end`` (defense
+    launch minus attack launch, seconds, the counter matrix convention) falls inside the
+    pair's window. Without that second clause no defense could ever counter an attack whose
+    hit comes before the defense's protect interval starts (most punches), since a defense
+    launched after the attack always comes too late for them.
+    """
+    coming = np.zeros(len(cand), dtype=bool)
+    for e in ctx.opponents[chooser]:
+        other = state.avatars[e]
+        if other.target == chooser and t - TIME_EPS <= other.hit < math.inf:
+            return np.ones(len(cand), dtype=bool)
+        matrix = ctx.counters.get((e, chooser))
+        if matrix is None or other.forced >= 0:
+            continue
+        otab = ctx.tables[e]
+        nxt = otab.successors[other.action]
+        attacks = nxt[otab.kind[nxt] == ATTACK]
+        if not len(attacks):
+            continue
+        ex, ez, _ = position_at(otab, other, other.end)
+        reach = float(np.max(np.hypot(otab.effector_at_hit[attacks, 0],
+                                      otab.effector_at_hit[attacks, 2]))) + BODY_RADIUS
+        if math.hypot(float(ex) - x, float(ez) - z) > reach:
+            continue
+        offset = t - other.end
+        lo = matrix.window[attacks][:, cand, 0]
+        hi = matrix.window[attacks][:, cand, 1]
+        counters = (matrix.effectiveness[attacks][:, cand] > 0) & (lo <= offset + TIME_EPS) & (
+            offset - TIME_EPS <= hi)
+        coming |= counters.any(axis=0)
+    return coming
 
 
 def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
