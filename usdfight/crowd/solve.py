@@ -228,7 +228,9 @@ APART_ACROSS_GROUPS_M = 1.0
 the floor: no group's planner sees the others, and bodies whose hips come within about
 0.6 m touch. Measured on the 100-fighter brawl (12 s): without it 60 % of frames had such a
 contact (mostly teammates of neighbouring groups, every one within 1 m at its window start);
-at 0.75 m 32 %; at 1 m none, and the hips move no faster after a join than elsewhere."""
+at 0.75 m 32 %; at 1 m none, and the hips move no faster after a join than elsewhere. Over
+the 30 s benchmark brawl 13 % of frames still have one (79 % without the push): contacts
+that start mid-window, which only the planner (teammates' bodies) or physics can prevent."""
 
 
 def separate_across_groups(positions: np.ndarray, groups: np.ndarray,
