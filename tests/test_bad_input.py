@@ -31,12 +31,11 @@ READABLE_SHOTS = {name for name in CORPUS if name.startswith(("usd_", "solved_")
     "usd_empty_file.usda", "usd_truncated.usda", "usd_garbage.usdc", "usd_garbage_text.usda",
     "usd_header_only.usda", "usd_library_empty_graph.usda"}}
 """Stages that compose a library (and its capture animation): ingest is not run on them."""
-VALIDATE_MAY_PASS = {
-    "take_cyclic_joints.usda", "take_joints_mismatch.usda", "take_nan_rotations.usda",
-    "usd_library_without_attacks.usda"}
-"""Faults in take data (read by ingest) or in what the planner needs of a library, which
-validate does not check; placement, depth, frame range and library structure it reports by
-reading a shot the way solve does."""
+VALIDATE_MAY_PASS = {"usd_library_without_attacks.usda"}
+"""A library without attacks is only a fault for a fighter who must attack (a chase's runner
+needs none), which the planner decides; validate reports take data by reading takes the way
+ingest does, and placement, depth, frame range and library structure by reading a shot the
+way solve does."""
 KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 

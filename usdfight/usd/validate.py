@@ -361,7 +361,25 @@ def validate_file(path: str | os.PathLike) -> list[Problem]:
     registered = all(p.check != "schemasNotRegistered" for p in problems)
     if registered and prims_of_type(stage, "FightShot"):
         problems += _solve_reading_problems(path)
+    elif not prims_of_type(stage, "FightMotionLibrary"):
+        problems += _take_reading_problems(stage, path)
     return sorted(set(problems), key=lambda p: (p.path, p.check, p.message))
+
+
+def _take_reading_problems(stage: Usd.Stage, path: str | os.PathLike) -> list[Problem]:
+    """What ``usdfight ingest`` would refuse in each SkelAnimation of a take file."""
+    from usdfight.errors import BadInput
+    from usdfight.usd.skel import read_animation
+
+    problems = []
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Animation):
+            try:
+                read_animation(path, str(prim.GetPath()))
+            except BadInput as exc:
+                message = str(exc).removeprefix(f"{path}: ")
+                problems.append(Problem(str(prim.GetPath()), "takeReading", message, str(path)))
+    return problems
 
 
 def _solve_reading_problems(path: str | os.PathLike) -> list[Problem]:
