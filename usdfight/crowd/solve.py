@@ -209,19 +209,25 @@ def separate_overlaps(positions: np.ndarray, min_distance: float = MIN_SEPARATIO
         moved = False
         for a in range(len(out)):
             for b in range(a + 1, len(out)):
-                gap = out[b] - out[a]
-                distance = float(np.hypot(*gap))
-                if distance >= min_distance:
-                    continue
-                direction = gap / distance if distance > 1e-9 else np.array([1.0, 0.0])
-                push = 0.5 * (min_distance - distance) + 1e-6
-                out[a] -= push * direction
-                out[b] += push * direction
-                moved = True
+                moved |= _push_pair_apart(out, a, b, min_distance)
         if not moved:
             break
     return out
 
+
+
+def _push_pair_apart(out: np.ndarray, a: int, b: int, min_distance: float) -> bool:
+    """Move floor positions ``out[a]`` and ``out[b]`` (metres, in place) apart along their line
+    to ``min_distance``, half each (coincident ones along +x); True when they moved."""
+    gap = out[b] - out[a]
+    distance = float(np.hypot(*gap))
+    if distance >= min_distance:
+        return False
+    direction = gap / distance if distance > 1e-9 else np.array([1.0, 0.0])
+    push = 0.5 * (min_distance - distance) + 1e-6
+    out[a] -= push * direction
+    out[b] += push * direction
+    return True
 
 APART_ACROSS_GROUPS_M = 1.0
 """Fighters of different fight groups closer than this at a window start are pushed apart on
@@ -246,17 +252,8 @@ def separate_across_groups(positions: np.ndarray, groups: np.ndarray,
         pairs = sorted(cKDTree(out).query_pairs(min_distance)) if len(out) > 1 else []
         moved = False
         for a, b in pairs:
-            if groups[a] == groups[b]:
-                continue
-            gap = out[b] - out[a]
-            distance = float(np.hypot(*gap))
-            if distance >= min_distance:
-                continue
-            direction = gap / distance if distance > 1e-9 else np.array([1.0, 0.0])
-            push = 0.5 * (min_distance - distance) + 1e-6
-            out[a] -= push * direction
-            out[b] += push * direction
-            moved = True
+            if groups[a] != groups[b]:
+                moved |= _push_pair_apart(out, a, b, min_distance)
         if not moved:
             break
     return out
