@@ -73,6 +73,46 @@ def _centre_direction(a0, a1, b0, b1):
 
 
 @njit(cache=True)
+def _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj, a0, a1, b0, b1):
+    """Closest points of the axes of capsules ``si`` and ``sj`` at positions ``x`` ``(P, 3)``.
+
+    Fills ``a0``/``a1`` and ``b0``/``b1`` ``(3,)`` with the two axes' ends and returns
+    ``(nx, ny, nz, distance, u, v)``: the vector from the closest point on ``sj`` to that on
+    ``si`` (not normalised), its length, and the contact points' parameters on each capsule's
+    joint_a -> joint_b line (0 for a sphere).
+    """
+    ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
+    for c in range(3):
+        along = x[ib, c] - x[ia, c]
+        a0[c] = x[ia, c] + seg_ta[si] * along
+        a1[c] = x[ia, c] + seg_tb[si] * along
+        along = x[jb, c] - x[ja, c]
+        b0[c] = x[ja, c] + seg_ta[sj] * along
+        b1[c] = x[ja, c] + seg_tb[sj] * along
+    s, t = _closest_params(a0, a1, b0, b1)
+    nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
+    ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
+    nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
+    distance = math.sqrt(nx * nx + ny * ny + nz * nz)
+    u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
+    v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
+    if ia == ib:
+        u = 0.0
+    if ja == jb:
+        v = 0.0
+    return nx, ny, nz, distance, u, v
+
+
+@njit(cache=True)
+def _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1):
+    """``(nx, ny, nz)`` of length ``distance`` made unit; axes that cross or lie along each
+    other (two feet toe to toe) have no closest-point normal: the line between their centres."""
+    if distance < 1e-9:
+        return _centre_direction(a0, a1, b0, b1)
+    return nx / distance, ny / distance, nz / distance
+
+
+@njit(cache=True)
 def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, pair_j, dt):
     """``(P,)`` metres: per particle, the most its capsules close on a contact pair this frame.
 
@@ -90,30 +130,9 @@ def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, p
         si = pair_i[q]
         sj = pair_j[q]
         ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
-        for c in range(3):
-            along = x[ib, c] - x[ia, c]
-            a0[c] = x[ia, c] + seg_ta[si] * along
-            a1[c] = x[ia, c] + seg_tb[si] * along
-            along = x[jb, c] - x[ja, c]
-            b0[c] = x[ja, c] + seg_ta[sj] * along
-            b1[c] = x[ja, c] + seg_tb[sj] * along
-        s, t = _closest_params(a0, a1, b0, b1)
-        nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
-        ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
-        nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
-        distance = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if distance < 1e-9:
-            nx, ny, nz = _centre_direction(a0, a1, b0, b1)
-        else:
-            nx /= distance
-            ny /= distance
-            nz /= distance
-        u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
-        v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
-        if ia == ib:
-            u = 0.0
-        if ja == jb:
-            v = 0.0
+        nx, ny, nz, distance, u, v = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
+                                                  a0, a1, b0, b1)
+        nx, ny, nz = _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1)
         closing = 0.0
         n = (nx, ny, nz)
         for c in range(3):
@@ -263,38 +282,15 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             si = pair_i[q]
             sj = pair_j[q]
             ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
-            for c in range(3):
-                along = x[ib, c] - x[ia, c]
-                a0[c] = x[ia, c] + seg_ta[si] * along
-                a1[c] = x[ia, c] + seg_tb[si] * along
-                along = x[jb, c] - x[ja, c]
-                b0[c] = x[ja, c] + seg_ta[sj] * along
-                b1[c] = x[ja, c] + seg_tb[sj] * along
-            s, t = _closest_params(a0, a1, b0, b1)
-            nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
-            ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
-            nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
-            distance = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny, nz, distance, u, v = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
+                                                      a0, a1, b0, b1)
             depth = seg_radius[si] + seg_radius[sj] - distance
             if depth <= 0.0:
                 continue
-            if distance < 1e-9:
-                # Axes that cross or lie along each other (two feet toe to toe) have no
-                # closest-point normal: part them along the line between their centres.
-                nx, ny, nz = _centre_direction(a0, a1, b0, b1)
-            else:
-                nx /= distance
-                ny /= distance
-                nz /= distance
-            # Line parameters of the contact points on joint_a -> joint_b (spheres: 0).
-            u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
-            v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
+            nx, ny, nz = _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1)
+            # Weights of the contact points on joint_a -> joint_b (spheres: all on joint_a).
             gia, gib = 1.0 - u, u
             gja, gjb = 1.0 - v, v
-            if ia == ib:
-                gia, gib = 1.0, 0.0
-            if ja == jb:
-                gja, gjb = 1.0, 0.0
             weights = bone_inv_mass
             denom = (weights[ia] * gia * gia + weights[ib] * gib * gib
                      + weights[ja] * gja * gja + weights[jb] * gjb * gjb)
@@ -383,18 +379,8 @@ def _separate_bodies(x, held, fighter_of_particle, seg_a, seg_b, seg_ta, seg_tb,
         for q in range(core_i.shape[0]):
             si = core_i[q]
             sj = core_j[q]
-            for c in range(3):
-                along = x[seg_b[si], c] - x[seg_a[si], c]
-                a0[c] = x[seg_a[si], c] + seg_ta[si] * along
-                a1[c] = x[seg_a[si], c] + seg_tb[si] * along
-                along = x[seg_b[sj], c] - x[seg_a[sj], c]
-                b0[c] = x[seg_a[sj], c] + seg_ta[sj] * along
-                b1[c] = x[seg_a[sj], c] + seg_tb[sj] * along
-            s, t = _closest_params(a0, a1, b0, b1)
-            nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
-            ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
-            nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
-            full = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny, nz, full, _, _ = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
+                                                  a0, a1, b0, b1)
             depth = seg_radius[si] + seg_radius[sj] - full
             if depth <= 0.0:
                 continue
