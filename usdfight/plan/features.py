@@ -72,6 +72,8 @@ class ActionTable:
     """``(n, K, 2)`` hips floor position (x, z) at the sampled instants, body frame."""
     protect: np.ndarray
     """``(n, 2)`` defenses: seconds from launch during which they protect."""
+    end_node: np.ndarray
+    """``(n,)`` action-graph pose node each action ends in, ``-1`` when it has none."""
     successors: list[np.ndarray]
     """Per action, indices of the non-reaction actions that may follow it (graph edges)."""
     reactions: np.ndarray
@@ -164,10 +166,12 @@ def _graph_successors(actions: list[Action], own_count: int) -> list[np.ndarray]
     by_node: dict[int, list[int]] = {}
     for i in choosable:
         by_node.setdefault(actions[i].start_node, []).append(int(i))
+    # One array per pose node, shared by every action ending there (the search caches by it).
+    arrays = {node: np.array(members, dtype=int) for node, members in by_node.items()}
     successors = []
     for i, action in enumerate(actions):
-        following = by_node.get(action.end_node) if (i < own_count and action.end_node >= 0) else None
-        successors.append(np.array(following, dtype=int) if following else choosable)
+        following = arrays.get(action.end_node) if (i < own_count and action.end_node >= 0) else None
+        successors.append(following if following is not None else choosable)
     return successors
 
 
@@ -227,6 +231,7 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
         velocity_at_hit=np.array([f["velocity"] for f in feats]),
         impact_speed=np.array([f["speed"] for f in feats]),
         reach=np.array([f["reach"] for f in feats]),
+        end_node=np.array([a.end_node for a in actions], dtype=int),
         torso=np.array([f["torso"] for f in feats]),
         hands=np.array([f["hands"] for f in feats]),
         hips_path=np.array([f["hips_path"] for f in feats]),

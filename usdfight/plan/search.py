@@ -126,6 +126,9 @@ class Context:
     beam: int | None = None
     """Plausibility beam: a node with two or more plies left below it expands only its
     ``beam`` best choices by immediate edge value (``None``: every unpruned choice)."""
+    signs: dict = field(default_factory=dict)
+    """Cache of :func:`_attack_signs`: per (attacker, defender, successor array) the reach
+    and counter windows, filled as the search meets them."""
 
 
 @dataclass(frozen=True)
@@ -149,7 +152,8 @@ class Stats:
     out_of_reach: int = 0
     idle_defense: int = 0
     penetrating: int = 0
-    """Choices flagged by each pruning rule (a choice may be flagged by several)."""
+    """Choices flagged by each pruning rule (a choice may be flagged by reach and by the idle
+    defense rule; penetration is tested on the choices those two keep)."""
 
 
 def _yaw_apply(heading, bx, bz):
@@ -299,18 +303,23 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 if len(far) and not _leaves_node(table, me.action, np.delete(cand, far)):
                     # Nothing else leaves this pose node (a sparse graph of a real take):
                     # the attacks that do are the way on, swung as plain moves.
-                    node = table.actions[me.action].end_node
-                    far = far[[table.actions[i].end_node == node for i in cand[far]]]
+                    far = far[table.end_node[cand[far]] == table.end_node[me.action]]
                 keep[far] = False
                 if stats is not None:
                     stats.out_of_reach += len(far)
             defending = kind == DEFENSE
             if defending.any():
-                idle = defending & ~_attack_coming(ctx, state, chooser, cand, x0, z0, t)
+                idle = defending.copy()
+                idle[defending] = ~_attack_coming(ctx, state, chooser, cand[defending], x0, z0, t)
                 keep &= ~idle
                 if stats is not None:
                     stats.idle_defense += int(idle.sum())
-        close = _penetrating(ctx, state, chooser, cand, dur, x0, z0, hc)
+        # Penetration is tested on the choices the other rules keep: a choice they prune is
+        # gone whatever its bodies do, and when they prune all, all come back untested.
+        tested = np.flatnonzero(keep)
+        close = np.zeros(m, dtype=bool)
+        close[tested] = _penetrating(ctx, state, chooser, cand[tested], dur[tested], x0, z0,
+                                     hc[tested])
         keep &= ~close
         if stats is not None:
             stats.penetrating += int(close.sum())
@@ -457,23 +466,61 @@ def _attack_coming(ctx: Context, state: State, chooser: int, cand: np.ndarray, x
         matrix = ctx.counters.get((e, chooser))
         if matrix is None or other.forced >= 0:
             continue
-        otab = ctx.tables[e]
-        nxt = otab.successors[other.action]
-        attacks = nxt[otab.kind[nxt] == ATTACK]
-        if not len(attacks):
+        signs = _attack_signs(ctx, e, chooser, matrix, other.action)
+        if signs is None:
             continue
-        ex, ez, _ = position_at(otab, other, other.end)
-        reach = float(np.max(np.hypot(otab.effector_at_hit[attacks, 0],
-                                      otab.effector_at_hit[attacks, 2]))) + BODY_RADIUS
+        reach, lo, hi = signs
+        ex, ez, _ = position_at(ctx.tables[e], other, other.end)
         if math.hypot(float(ex) - x, float(ez) - z) > reach:
             continue
         offset = t - other.end
-        lo = matrix.window[attacks][:, cand, 0]
-        hi = matrix.window[attacks][:, cand, 1]
-        counters = (matrix.effectiveness[attacks][:, cand] > 0) & (lo <= offset + TIME_EPS) & (
-            offset - TIME_EPS <= hi)
-        coming |= counters.any(axis=0)
+        coming |= ((lo[cand] <= offset) & (offset <= hi[cand])).any(axis=1)
     return coming
+
+
+def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMatrix,
+                  current: int):
+    """Reach and counter windows of the attacks ``attacker`` may launch after ``current``.
+
+    Returns ``None`` when none of its successors is an attack, else ``(reach, lo, hi)``:
+    the longest of those attacks' reach plus :data:`BODY_RADIUS` (metres), and per defender
+    action the disjoint windows ``(n_defender, k)`` (padded with empty ones) of launch
+    offsets at which it counters at least one of them, widened by :data:`TIME_EPS`. Cached
+    on the context per successor array, which the action table shares between actions
+    ending in one pose node.
+    """
+    table = ctx.tables[attacker]
+    following = table.successors[current]
+    key = (attacker, defender, id(following))
+    hit = ctx.signs.get(key)
+    if hit is not None and hit[0] is following:
+        return hit[1]
+    attacks = following[table.kind[following] == ATTACK]
+    signs = None
+    if len(attacks):
+        reach = float(np.max(np.hypot(table.effector_at_hit[attacks, 0],
+                                      table.effector_at_hit[attacks, 2]))) + BODY_RADIUS
+        effective = matrix.effectiveness[attacks] > 0
+        windows = []
+        for d in range(effective.shape[1]):
+            rows = np.flatnonzero(effective[:, d])
+            merged: list[list[float]] = []
+            for lo, hi in sorted(map(tuple, matrix.window[attacks[rows], d])):
+                lo, hi = lo - TIME_EPS, hi + TIME_EPS
+                if merged and lo <= merged[-1][1]:
+                    merged[-1][1] = max(merged[-1][1], hi)
+                else:
+                    merged.append([lo, hi])
+            windows.append(merged)
+        width = max(1, max(len(w) for w in windows))
+        lo = np.full((len(windows), width), math.inf)
+        hi = np.full((len(windows), width), -math.inf)
+        for d, merged in enumerate(windows):
+            for i, (a, b) in enumerate(merged):
+                lo[d, i], hi[d, i] = a, b
+        signs = (reach, lo, hi)
+    ctx.signs[key] = (following, signs)
+    return signs
 
 
 def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
@@ -481,11 +528,11 @@ def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
 
     Actions without graph nodes (``-1``) count as leaving it.
     """
-    node = table.actions[current].end_node
+    node = table.end_node[current]
     if node < 0:
         return True
-    return any(table.actions[i].end_node != node or table.actions[i].end_node < 0
-               for i in kept)
+    ends = table.end_node[kept]
+    return bool(((ends != node) | (ends < 0)).any())
 
 
 def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur: np.ndarray,
