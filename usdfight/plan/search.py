@@ -126,6 +126,9 @@ class Context:
     beam: int | None = None
     """Plausibility beam: a node with two or more plies left below it expands only its
     ``beam`` best choices by immediate edge value (``None``: every unpruned choice)."""
+    extents: dict = field(default_factory=dict)
+    """Per avatar, ``(n,)`` farthest the hips get from the launch point during each action
+    (metres), measured when first needed."""
     signs: dict = field(default_factory=dict)
     """Cache of :func:`_attack_signs`: per (attacker, defender, successor array) the reach
     and counter windows, filled as the search meets them."""
@@ -177,9 +180,15 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
     t = np.minimum(time, avatar.end)
     frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
     k = np.rint(frac * (K - 1)).astype(int)
-    bx, bz = table.hips_path[a, k, 0], table.hips_path[a, k, 1]
-    dx, dz = _yaw_apply(avatar.heading, bx, bz)
-    return avatar.x + dx, avatar.z + dz, avatar.heading + table.turn[a] * frac
+    px, pz = _hips_world(table, avatar)
+    return px[k], pz[k], avatar.heading + table.turn[a] * frac
+
+
+def _hips_world(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
+    """World hips ``(K,)`` x and z of ``avatar``'s current action at its sampled instants."""
+    dx, dz = _yaw_apply(avatar.heading, table.hips_path[avatar.action, :, 0],
+                        table.hips_path[avatar.action, :, 1])
+    return avatar.x + dx, avatar.z + dz
 
 
 def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.ndarray]:
@@ -188,8 +197,8 @@ def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.n
     t = np.minimum(time, avatar.end)
     frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
     k = np.rint(frac * (K - 1)).astype(int)
-    seg = table.torso[a, k]
-    return _to_world(avatar, seg[..., 0, :]), _to_world(avatar, seg[..., 1, :])
+    world = _to_world(avatar, table.torso[a])
+    return world[k, 0], world[k, 1]
 
 
 def _to_world(avatar: Avatar, body: np.ndarray, heading=None, x=None, z=None) -> np.ndarray:
@@ -197,16 +206,19 @@ def _to_world(avatar: Avatar, body: np.ndarray, heading=None, x=None, z=None) ->
     h = avatar.heading if heading is None else heading
     x0 = avatar.x if x is None else x
     z0 = avatar.z if z is None else z
-    wx, wz = _yaw_apply(h, body[..., 0], body[..., 2])
-    return np.stack([x0 + wx, body[..., 1], z0 + wz], axis=-1)
+    return _world_from(body, x0, z0, h)
 
 
 def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance ``(...)`` from points to segments a-b, all ``(..., 3)`` metres."""
     ab = b - a
-    t = np.clip(np.sum((point - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12),
-                0.0, 1.0)
-    return np.linalg.norm(point - (a + t[..., None] * ab), axis=-1)
+    ap = point - a
+    if ap.shape != ab.shape:
+        ap, ab = np.broadcast_arrays(ap, ab)
+    t = np.einsum("...i,...i->...", ap, ab) / np.maximum(np.einsum("...i,...i->...", ab, ab),
+                                                         1e-12)
+    off = ap - np.clip(t, 0.0, 1.0)[..., None] * ab
+    return np.sqrt(np.einsum("...i,...i->...", off, off))
 
 
 @dataclass(eq=False)
@@ -545,17 +557,32 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur
     chase: the middle and last instants).
     """
     table = ctx.tables[chooser]
+    extent = ctx.extents.get(chooser)
+    if extent is None:
+        extent = np.hypot(table.hips_path[..., 0], table.hips_path[..., 1]).max(axis=1)
+        ctx.extents[chooser] = extent
     # A chase tests the middle and the end only: a chaser's catching run passes close to the
     # runaway by design, and testing every instant makes two chasers slower than one.
     samples = np.array([K // 2, K - 1]) if ctx.chase else np.arange(1, K)
-    times = state.avatars[chooser].end + dur[:, None] * (samples / (K - 1))[None, :]
-    bx, bz = _yaw_apply(hc[:, None], table.hips_path[cand][:, samples, 0],
-                        table.hips_path[cand][:, samples, 1])
+    t = state.avatars[chooser].end
     close = np.zeros(len(cand), dtype=bool)
     for other in ctx.opponents[chooser]:
         avatar = state.avatars[other]
-        px, pz, _ = position_at(ctx.tables[other], avatar, times)
-        close |= (np.hypot(x0 + bx - px, z0 + bz - pz) < PENETRATION).any(axis=1)
+        otab = ctx.tables[other]
+        # A candidate whose hips never get farther from the launch point than the opponent's
+        # nearest remaining sample, less the threshold, cannot come close: skip its test.
+        wx, wz = _hips_world(otab, avatar)
+        now = (min(t, avatar.end) - avatar.start) / otab.duration[avatar.action]
+        first = int(math.floor(min(max(now, 0.0), 1.0) * (K - 1)))
+        nearest = float(np.hypot(wx[first:] - x0, wz[first:] - z0).min())
+        near = np.flatnonzero(extent[cand] > nearest - PENETRATION)
+        if not len(near):
+            continue
+        times = t + dur[near, None] * (samples / (K - 1))[None, :]
+        bx, bz = _yaw_apply(hc[near, None], table.hips_path[cand[near]][:, samples, 0],
+                            table.hips_path[cand[near]][:, samples, 1])
+        px, pz, _ = position_at(otab, avatar, times)
+        close[near] |= (np.hypot(x0 + bx - px, z0 + bz - pz) < PENETRATION).any(axis=1)
     return close
 
 
@@ -567,7 +594,11 @@ def other_action(state: State, avatar: int) -> int:
 def _world_from(body: np.ndarray, x: float, z: float, heading: float) -> np.ndarray:
     """World points ``(..., 3)`` of body-frame points ``(..., 3)`` at a launch pose."""
     wx, wz = _yaw_apply(heading, body[..., 0], body[..., 2])
-    return np.stack([x + wx, body[..., 1], z + wz], axis=-1)
+    out = np.empty(wx.shape + (3,))
+    out[..., 0] = x + wx
+    out[..., 1] = body[..., 1]
+    out[..., 2] = z + wz
+    return out
 
 
 def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.ndarray,
