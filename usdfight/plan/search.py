@@ -256,15 +256,20 @@ class Expansion:
 
 def expand(ctx: Context, state: State, chooser: int, root: int,
            candidates: np.ndarray | None = None, stats: Stats | None = None,
-           prune: bool = True) -> Expansion:
-    """Evaluate every candidate action of ``chooser`` at its node (see module docstring)."""
+           prune: bool = True, probe: bool = False) -> Expansion | None:
+    """Evaluate every candidate action of ``chooser`` at its node (see module docstring).
+
+    Given ``candidates`` are played as forced (unpruned) edges, unless ``probe``: then they
+    are tested by the pruning rules as choices of a free node, and ``None`` is returned when
+    any is flagged or the test depends on the other choices (an attack out of reach).
+    """
     me = state.avatars[chooser]
     table = ctx.tables[chooser]
     style = ctx.styles[chooser]
     t = me.end
     x0, z0, h0 = position_at(table, me, t)
     x0, z0, h0 = float(x0), float(z0), float(h0)
-    forced = me.forced >= 0 or candidates is not None
+    forced = me.forced >= 0 or (candidates is not None and not probe)
     if candidates is None:
         candidates = np.array([me.forced]) if me.forced >= 0 else table.successors[me.action]
     cand = candidates
@@ -302,7 +307,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     # Pruning of implausible choices (never of forced edges), unless nothing is left; done
     # first so the objective and the hit tests are computed for the kept choices only.
     m = len(cand)
-    if prune and not forced and m > 1:
+    if prune and not forced and (m > 1 or probe):
         keep = np.ones(m, dtype=bool)
         if not ctx.chase:
             # Out of reach: at its hit time the effector would miss the opponent's body (where
@@ -312,6 +317,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 hips, head = torso_at(opp_table, opp, hit_at)
                 gap = segment_distance(fist, hips, head) - BODY_RADIUS
                 far = idx[gap > REACH_SLACK]
+                if probe and len(far):
+                    return None
                 if len(far) and not _leaves_node(table, me.action, np.delete(cand, far)):
                     # Nothing else leaves this pose node (a sparse graph of a real take):
                     # the attacks that do are the way on, swung as plain moves.
@@ -333,6 +340,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         close[tested] = _penetrating(ctx, state, chooser, cand[tested], dur[tested], x0, z0,
                                      hc[tested])
         keep &= ~close
+        if probe and not keep.all():
+            return None
         if stats is not None:
             stats.penetrating += int(close.sum())
             stats.candidates += m
@@ -791,11 +800,14 @@ def expanded_children(ctx: Context, exp: Expansion, values: np.ndarray, maximisi
 class Searcher:
     """Min-max and alpha-beta over the temporal-expansion tree of one decision."""
 
-    def __init__(self, ctx: Context, root: int, prune: bool = True):
+    def __init__(self, ctx: Context, root: int, prune: bool = True, killers: bool = True):
         self.ctx = ctx
         self.root = root
         self.prune = prune
         self.stats = Stats()
+        self.killers: dict[int, int] | None = {} if killers else None
+        """Per chooser, its best reply at the last node before the horizon searched last
+        (the killer heuristic, see :meth:`_killer_cut`); ``None`` turns it off."""
 
     def _maximising(self, chooser: int) -> bool:
         return self.ctx.teams[chooser] == self.ctx.teams[self.root]
@@ -827,10 +839,14 @@ class Searcher:
             self.stats.leaves += 1
             return path
         chooser = next_chooser(self.ctx, state, self.root)
+        maximising = self._maximising(chooser)
         if exp is None:
+            if depth == 1:
+                cut = self._killer_cut(state, chooser, maximising, alpha, beta, path)
+                if cut is not None:
+                    return cut
             exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
             self.stats.nodes += 1
-        maximising = self._maximising(chooser)
         values = path + exp.value
         order = expanded_children(self.ctx, exp, values, maximising, depth)
         if depth == 1:
@@ -839,6 +855,8 @@ class Searcher:
             else:
                 cut = np.flatnonzero(values[order] <= alpha)
             self.stats.leaves += int(cut[0] + 1) if len(cut) else len(order)
+            if self.killers is not None:
+                self.killers[chooser] = int(exp.candidates[order[0]])
             best = float(values[order[0]])
             return best
         if maximising:
@@ -860,6 +878,36 @@ class Searcher:
             if alpha >= beta:
                 break
         return best
+
+    def _killer_cut(self, state: State, chooser: int, maximising: bool, alpha: float,
+                    beta: float, path: float) -> float | None:
+        """A cut-off proven by one choice at a node one ply above the leaves, else ``None``.
+
+        The chooser's best reply at the last such node searched (its killer) is tried alone
+        first: when it is one of the node's unpruned choices (the pruning rules pass it on
+        its own) and its value already reaches the bound (``beta`` at a maximising node,
+        ``alpha`` at a minimising one), the node fails high or low with that value, a valid
+        fail-soft bound, without evaluating its other choices.
+        """
+        if self.killers is None:
+            return None
+        killer = self.killers.get(chooser)
+        bound = beta if maximising else alpha
+        me = state.avatars[chooser]
+        if killer is None or me.forced >= 0 or not math.isfinite(bound):
+            return None
+        if not np.any(self.ctx.tables[chooser].successors[me.action] == killer):
+            return None
+        probe = expand(self.ctx, state, chooser, self.root, candidates=np.array([killer]),
+                       prune=self.prune, probe=True)
+        if probe is None:
+            return None
+        value = float(path + probe.value[0])
+        if (value >= beta) if maximising else (value <= alpha):
+            self.stats.nodes += 1
+            self.stats.leaves += 1
+            return value
+        return None
 
     def root_values(self, state: State, depth: int, exact: bool, use_alphabeta: bool = True):
         """(expansion, values) of the root's choices; ``exact`` searches each in a full window.
