@@ -188,18 +188,23 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
                        need_reactions: bool = True) -> ActionTable:
     """Measure every action ``fighter`` may launch into an :class:`ActionTable`.
 
-    Reactions come from the fighter's own library, or from its reaction library when its own
-    has none; with neither, :class:`EmptyLibrary` names the fighter (unless
-    ``need_reactions`` is false, as in a chase, where nobody is struck).
+    Hit reactions come from the fighter's reaction library when one with reactions is bound
+    (``fight:reactionLibrary`` is for captures without real reactions, such as shadow boxing,
+    whose few segments labelled as reactions are then not used as such), else from its own
+    library; with neither, :class:`EmptyLibrary` names the fighter (unless ``need_reactions``
+    is false, as in a chase, where nobody is struck).
     """
     own = libraries[fighter.library]
     sources = [(fighter.library, i) for i in range(len(own.actions))]
     actions = list(own.actions)
     own_count = len(actions)
-    if not any(a.kind == "reaction" and a.label != "getUp" for a in own.actions):
-        borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
-        if (borrowed is None or not any(a.kind == "reaction" for a in borrowed.actions)) \
-                and need_reactions:
+    borrowed = libraries.get(fighter.reaction_library) \
+        if fighter.reaction_library and fighter.reaction_library != fighter.library else None
+    if borrowed is not None and not any(a.kind == "reaction" for a in borrowed.actions):
+        borrowed = None
+    if borrowed is not None or not any(a.kind == "reaction" and a.label != "getUp"
+                                       for a in own.actions):
+        if borrowed is None and need_reactions:
             raise EmptyLibrary(
                 f"{fighter.path}: library {fighter.library!r} has no hit reactions and no "
                 "reaction library with reactions is bound; bind one with "
@@ -215,7 +220,8 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
     feats = [_action_features(libraries[key], libraries[key].actions[i], cache)
              for key, i in sources]
     reactions = np.array([i for i, a in enumerate(actions) if a.kind == "reaction"
-                          and a.label != "getUp"], dtype=int)
+                          and a.label != "getUp" and (borrowed is None or i >= own_count)],
+                         dtype=int)
     reaction_height, reaction_strength = _reaction_classes(actions, reactions)
     get_up = next((i for i, a in enumerate(actions) if a.label == "getUp"), -1)
     return ActionTable(
