@@ -31,21 +31,22 @@ SEPARATION_PASSES = 4
 @njit(cache=True)
 def _closest_params(p0, p1, q0, q1):
     """Closest-point parameters (s, t) of segments p0-p1 and q0-q1 (Ericson 5.1.9)."""
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
-    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
-    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
+    # Scalars, not array temporaries: this runs for every contact pair in every pass.
+    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
+    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
     eps = 1e-12
     if a <= eps and e <= eps:
         return 0.0, 0.0
     if a <= eps:
         return 0.0, min(max(f / e, 0.0), 1.0)
-    c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
+    c = d1x * rx + d1y * ry + d1z * rz
     if e <= eps:
         return min(max(-c / a, 0.0), 1.0), 0.0
-    b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
+    b = d1x * d2x + d1y * d2y + d1z * d2z
     denom = a * e - b * b
     s = 0.0
     if denom > eps * a * e:
@@ -72,38 +73,46 @@ def _centre_direction(a0, a1, b0, b1):
     return dx / norm, dy / norm, dz / norm
 
 
-@njit(cache=True)
-def _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj, a0, a1, b0, b1):
-    """Closest points of the axes of capsules ``si`` and ``sj`` at positions ``x`` ``(P, 3)``.
+@njit(cache=True, inline="always")
+def _capsule_gap(x, ia, ib, ta_i, tb_i, ja, jb, ta_j, tb_j, a0, a1, b0, b1):
+    """Closest points of two capsule axes at positions ``x`` ``(P, 3)``.
 
-    Fills ``a0``/``a1`` and ``b0``/``b1`` ``(3,)`` with the two axes' ends and returns
-    ``(nx, ny, nz, distance, u, v)``: the vector from the closest point on ``sj`` to that on
-    ``si`` (not normalised), its length, and the contact points' parameters on each capsule's
-    joint_a -> joint_b line (0 for a sphere).
+    The first axis runs from ``ta_i`` to ``tb_i`` along the line from particle ``ia`` to
+    ``ib``, the second likewise. Fills ``a0``/``a1`` and ``b0``/``b1`` ``(3,)`` with the two
+    axes' ends and returns ``(nx, ny, nz, distance, s, t)``: the vector from the closest
+    point on the second axis to that on the first (not normalised), its length, and the
+    closest points' parameters along each axis. Inlined: it runs for every contact pair in
+    every pass.
     """
-    ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
     for c in range(3):
         along = x[ib, c] - x[ia, c]
-        a0[c] = x[ia, c] + seg_ta[si] * along
-        a1[c] = x[ia, c] + seg_tb[si] * along
+        a0[c] = x[ia, c] + ta_i * along
+        a1[c] = x[ia, c] + tb_i * along
         along = x[jb, c] - x[ja, c]
-        b0[c] = x[ja, c] + seg_ta[sj] * along
-        b1[c] = x[ja, c] + seg_tb[sj] * along
+        b0[c] = x[ja, c] + ta_j * along
+        b1[c] = x[ja, c] + tb_j * along
     s, t = _closest_params(a0, a1, b0, b1)
     nx = a0[0] + s * (a1[0] - a0[0]) - b0[0] - t * (b1[0] - b0[0])
     ny = a0[1] + s * (a1[1] - a0[1]) - b0[1] - t * (b1[1] - b0[1])
     nz = a0[2] + s * (a1[2] - a0[2]) - b0[2] - t * (b1[2] - b0[2])
     distance = math.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx, ny, nz, distance, s, t
+
+
+@njit(cache=True, inline="always")
+def _line_params(seg_a, seg_b, seg_ta, seg_tb, si, sj, s, t):
+    """Parameters on each capsule's joint_a -> joint_b line of axis points ``s`` and ``t``
+    (0 for a sphere)."""
     u = seg_ta[si] + s * (seg_tb[si] - seg_ta[si])
     v = seg_ta[sj] + t * (seg_tb[sj] - seg_ta[sj])
-    if ia == ib:
+    if seg_a[si] == seg_b[si]:
         u = 0.0
-    if ja == jb:
+    if seg_a[sj] == seg_b[sj]:
         v = 0.0
-    return nx, ny, nz, distance, u, v
+    return u, v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1):
     """``(nx, ny, nz)`` of length ``distance`` made unit; axes that cross or lie along each
     other (two feet toe to toe) have no closest-point normal: the line between their centres."""
@@ -130,9 +139,10 @@ def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, p
         si = pair_i[q]
         sj = pair_j[q]
         ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
-        nx, ny, nz, distance, u, v = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
-                                                  a0, a1, b0, b1)
+        nx, ny, nz, distance, s, t = _capsule_gap(
+            x, ia, ib, seg_ta[si], seg_tb[si], ja, jb, seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)
         nx, ny, nz = _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1)
+        u, v = _line_params(seg_a, seg_b, seg_ta, seg_tb, si, sj, s, t)
         closing = 0.0
         n = (nx, ny, nz)
         for c in range(3):
@@ -282,12 +292,13 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             si = pair_i[q]
             sj = pair_j[q]
             ia, ib, ja, jb = seg_a[si], seg_b[si], seg_a[sj], seg_b[sj]
-            nx, ny, nz, distance, u, v = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
-                                                      a0, a1, b0, b1)
+            nx, ny, nz, distance, s, t = _capsule_gap(
+                x, ia, ib, seg_ta[si], seg_tb[si], ja, jb, seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)
             depth = seg_radius[si] + seg_radius[sj] - distance
             if depth <= 0.0:
                 continue
             nx, ny, nz = _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1)
+            u, v = _line_params(seg_a, seg_b, seg_ta, seg_tb, si, sj, s, t)
             # Weights of the contact points on joint_a -> joint_b (spheres: all on joint_a).
             gia, gib = 1.0 - u, u
             gja, gjb = 1.0 - v, v
@@ -379,8 +390,9 @@ def _separate_bodies(x, held, fighter_of_particle, seg_a, seg_b, seg_ta, seg_tb,
         for q in range(core_i.shape[0]):
             si = core_i[q]
             sj = core_j[q]
-            nx, ny, nz, full, _, _ = _capsule_gap(x, seg_a, seg_b, seg_ta, seg_tb, si, sj,
-                                                  a0, a1, b0, b1)
+            nx, ny, nz, full, _, _ = _capsule_gap(
+                x, seg_a[si], seg_b[si], seg_ta[si], seg_tb[si], seg_a[sj], seg_b[sj],
+                seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)
             depth = seg_radius[si] + seg_radius[sj] - full
             if depth <= 0.0:
                 continue
