@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from tests.test_physics_bodies import tiny_skeleton
 from usdfight.errors import BadInput
 from usdfight.motion.rotations import quat_from_yaw
-from usdfight.motion.skeleton import fk
+from usdfight.motion.skeleton import Skeleton, fk
 from usdfight.physics import PhysicsParams, simulate
 from usdfight.physics.bodies import body_capsules, max_penetration
 from usdfight.physics.metrics import angular_speeds, bone_length_error, head_push_along_impulse
 from usdfight.physics.retarget import positions_to_motion
 from usdfight.physics.solver import simulate_particles
-from usdfight.records import Event, FighterMotion
+from usdfight.records import Event, FighterMotion, JointMap
 
 
 def standing(path: str, z: float, heading: float, frames: int = 40) -> FighterMotion:
@@ -90,6 +92,49 @@ def test_a_head_hit_snaps_the_head_along_the_punch_then_it_returns_to_the_plan()
     assert pushed > still + 0.02
     late = np.linalg.norm(world(out)[-1] - world(motion)[-1], axis=-1).max()
     assert late < 0.01
+
+
+def necked(path: str, frames: int = 40) -> FighterMotion:
+    """The tiny stick figure standing at the origin with a neck joint between chest and head."""
+    skeleton, joints = tiny_skeleton()
+    names = skeleton.names[:2] + ("neck",) + skeleton.names[2:]
+    parents = np.concatenate([[-1, 0, 1, 2], np.where(skeleton.parents[3:] >= 2,
+                                                       skeleton.parents[3:] + 1,
+                                                       skeleton.parents[3:])])
+    offsets = np.concatenate([skeleton.offsets[:2], [[0.0, 0.2, 0.0], [0.0, 0.1, 0.0]],
+                              skeleton.offsets[3:]])
+    neck_skeleton = Skeleton(names, parents, offsets)
+    shifted = {field: (value + 1 if value >= 2 else value)
+               for field, value in dataclasses.asdict(joints).items()}
+    lrot = np.tile([0.0, 0.0, 0.0, 1.0], (frames, neck_skeleton.joint_count, 1))
+    lpos = np.tile(neck_skeleton.offsets, (frames, 1, 1))
+    return FighterMotion(path, neck_skeleton, JointMap(**shifted), lrot, lpos)
+
+
+def test_a_hit_on_the_neck_snaps_the_head_that_rides_on_it():
+    motion = necked("/A", frames=60)
+    assert "neck" in body_capsules(motion.skeleton, motion.joints).part
+    gpos = world(motion)
+    k = round(0.25 * 60.0)
+    point = gpos[k, 2] - [0.0, 0.03, 0.0]  # on the neck bone below the neck joint
+    event = Event(time=0.25, kind="hit", actor="/B", target="/A", point=tuple(point),
+                  velocity=(0.0, 0.0, -6.0))
+    (out,) = simulate([motion], [event], 60.0, support=[both_feet_down(motion)])
+    pushed = head_push_along_impulse(world(out), motion.joints, event, 60.0)
+    assert pushed > head_push_along_impulse(gpos, motion.joints, event, 60.0) + 0.02
+
+
+def test_a_head_moving_into_the_punch_is_knocked_further_off_its_plan():
+    departures = []
+    for walk in (0.0, 1.0):  # m/s into the punch
+        motion = standing("/A", 0.0, 0.0, frames=60)
+        motion.lpos[:, 0, 2] = walk * np.arange(60) / 60.0
+        event = head_hit(motion, 0.25, speed=2.0)
+        (out,) = simulate([motion], [event], 60.0, support=[np.zeros((60, 2), dtype=bool)])
+        head = motion.joints.head
+        departures.append(np.max((world(out)[:, head] - world(motion)[:, head])[15:22, 2]
+                                 * -1.0))
+    assert departures[1] > 1.3 * departures[0] > 0.0  # closing at 3 m/s, not 2
 
 
 def test_hit_response_is_the_same_at_thirty_and_sixty_frames_per_second():

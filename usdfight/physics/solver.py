@@ -37,10 +37,14 @@ Verlet turns every constraint push into velocity; ``push_inelastic`` of it is ta
 a guard knocked by a punch moves aside without being flung.
 
 A landed hit (a ``hit`` Event) gives the struck capsule's joints ``hit_velocity_gain`` times
-the striking effector's velocity, and the whole struck body ``hit_body_share`` of it (the
-rigid-body response); the struck fighter's tracking then stiffens from ``hit_frequency_hz``
-back to ``tracking_frequency_hz`` over ``reaction_time`` seconds, so it blends into its
-planned (reaction) motion. Positions go back to joint rotations with :mod:`.retarget`.
+the striking effector's velocity, lengthened by the speed at which the struck point's plan
+moves into it (an inelastic blow stops a head that walks into the punch before knocking it
+back), and the whole struck body ``hit_body_share`` of the effector's velocity (the
+rigid-body response); a head is rigid on its neck over the blow, so a hit on the neck gives
+the head the change of the neck's top joint. The struck fighter's tracking then stiffens
+from ``hit_frequency_hz`` back to ``tracking_frequency_hz`` over ``reaction_time`` seconds,
+so it blends into its planned (reaction) motion. Positions go back to joint rotations with
+:mod:`.retarget`.
 Everything runs over all fighters at once, in a fixed order: same input, same bytes.
 """
 
@@ -83,8 +87,10 @@ class PhysicsParams:
     collision_margin_m: float = 0.03
     """Capsule pairs closer than this (surface to surface, metres) are checked every pass."""
     hit_velocity_gain: float = 0.5
-    """Velocity given to the struck capsule's joints per unit effector velocity (0.5: a
-    perfectly inelastic blow between a fist and a segment of about the same effective mass)."""
+    """Velocity given to the struck point per unit closing speed, along the effector's
+    velocity (0.5: a perfectly inelastic blow between a fist and a segment of about the same
+    effective mass); the closing speed is the effector's plus the struck point's planned
+    speed toward it."""
     hit_body_share: float = 0.05
     """Velocity given to the whole struck body per unit effector velocity."""
     hit_frequency_hz: float = 3.0
@@ -347,24 +353,46 @@ def _hit_impulses(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         gap = np.linalg.norm(closest - point, axis=-1) - system.seg_radius[mine]
         best = int(np.argmin(gap))
         seg = mine[best]
-        line_t = system.seg_ta[seg] + s[best] * (system.seg_tb[seg] - system.seg_ta[seg])
+        a, b = int(system.seg_a[seg]), int(system.seg_b[seg])
+        line_t = 0.0 if a == b else float(
+            system.seg_ta[seg] + s[best] * (system.seg_tb[seg] - system.seg_ta[seg]))
+        # The blow is inelastic: a struck point moving into the fist (its planned velocity
+        # against the fist's) is stopped as well as knocked on, so its velocity change grows
+        # with the closing speed, not only with the fist's.
+        before = max(k - 1, 0)
+        moving = (1.0 - line_t) * (plan[k, a] - plan[before, a]) + line_t * (
+            plan[k, b] - plan[before, b])
+        speed = float(np.linalg.norm(velocity))
+        along = velocity / max(speed, 1e-12)
+        closing = speed + max(-float(moving @ along) * fps, 0.0)
         dv = impulses.setdefault(k, np.zeros((system.particle_count, 3)))
         dv[system.fighter_of_particle == fighter] += params.hit_body_share * velocity
-        _distribute(dv, system.seg_a[seg], system.seg_b[seg], line_t,
-                    params.hit_velocity_gain * velocity)
+        change_a, change_b = _distribute(line_t, params.hit_velocity_gain * closing * along)
+        dv[a] += change_a
+        if b != a:
+            dv[b] += change_b
+            # The head is rigid on its neck over the blow: it rides on the neck's top joint.
+            if system.seg_part[seg] == "neck":
+                for rider in _head_riders(system, fighter, (a, b)):
+                    dv[rider] += change_b
         hit_frames.setdefault(fighter, []).append(k)
     return impulses, hit_frames
 
 
-def _distribute(target: np.ndarray, a: int, b: int, line_t: float, change: np.ndarray) -> None:
-    """Add to particles a and b the smallest changes moving the point at ``line_t`` by ``change``."""
-    if a == b:
-        target[a] += change
-        return
+def _head_riders(system: ParticleSystem, fighter: int, struck: tuple[int, int]) -> list[int]:
+    """Particles of ``fighter``'s head capsules that are not joints of the ``struck`` ones."""
+    riders = set()
+    for seg in np.flatnonzero(system.seg_fighter == fighter):
+        if system.seg_part[seg] == "head":
+            riders.update(int(p) for p in (system.seg_a[seg], system.seg_b[seg]))
+    return sorted(riders.difference(struck))
+
+
+def _distribute(line_t: float, change: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest changes of a line's two joints that move its point at ``line_t`` by ``change``."""
     weight_a, weight_b = 1.0 - line_t, line_t
     norm = weight_a * weight_a + weight_b * weight_b
-    target[a] += change * (weight_a / norm)
-    target[b] += change * (weight_b / norm)
+    return change * (weight_a / norm), change * (weight_b / norm)
 
 
 def simulate(motions: list[FighterMotion], events: list[Event], fps: float,
