@@ -223,5 +223,15 @@ class CounterTable:
             return None
         return (float(rows[:, 0].min()), float(rows[:, 1].max()))
 
+    def pairs(self):
+        """Every (attack index, defense index, union window, largest effectiveness) with rows.
+
+        The window is the union bounds of the pair's rows (seconds), the effectiveness the
+        largest of theirs: the planner's summary of a pair (``usdfight.plan.features``).
+        """
+        for (attack, defense), rows in sorted(self._rows.items()):
+            yield (attack, defense, (float(rows[:, 0].min()), float(rows[:, 1].max())),
+                   float(rows[:, 2].max()))
+
     def __len__(self) -> int:
         return len(self._rows)

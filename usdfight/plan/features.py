@@ -14,11 +14,12 @@ positive toward +X) maps body ``(x, y, z)`` to world ``(x cos h + z sin h, y, -x
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from usdfight.analysis.bodyframe import headings, to_body_frame
+from usdfight.analysis.counters import CounterTable
 from usdfight.errors import EmptyLibrary
 from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, wrap_angle, yaw_of
 from usdfight.motion.skeleton import fk
@@ -284,51 +285,44 @@ def _automatic_rows(table: ActionTable) -> list[Counter]:
 
 def counter_matrix(attacker: ActionTable, defender: ActionTable,
                    libraries: dict[str, MotionLibrary]) -> CounterMatrix:
-    """The defender library's composed counter rows as a matrix over the two fighters' actions.
+    """The defender library's composed counter table as a matrix over the two fighters' actions.
 
-    A row names attacks of the defender's library; an attacker's action from another library
-    matches it when it has the same label, height and direction as one of the named attacks.
-    This is the one place to swap for ``usdfight.analysis.counters`` when it lands.
+    The pairs come from :class:`usdfight.analysis.counters.CounterTable` over the defender's
+    library (expert rows override automatic ones there), or from rows matched by height and
+    direction when the library was shipped without a table. A row names attacks of the
+    defender's library; an attacker's action from another library stands for every such
+    attack with its label, height and direction. A window is defense launch minus attack
+    launch, so it moves with the hit: an attack that lands ``dt`` seconds later than the one
+    a row names gets the row's window shifted by ``dt``. Several rows on one pair keep the
+    largest effectiveness over the union of their windows.
     """
     home = defender.sources[0][0]
-    rows = list(libraries[home].counters) or _automatic_rows(defender)
-    own_by_name = {a.name: a for a in libraries[home].actions}
-    defense_index = {a.name: i for i, a in enumerate(defender.actions) if a.kind == "defense"}
+    library = libraries[home]
+    if not library.counters:
+        library = replace(library, counters=_automatic_rows(defender))
+    table = CounterTable(library)
+    # Own actions come first in the defender's table, at their library indices.
+    by_attack: dict[int, list[tuple[int, tuple[float, float], float]]] = {}
+    for attack, defense, window, effect in table.pairs():
+        by_attack.setdefault(attack, []).append((defense, window, effect))
+    by_signature: dict[tuple, list[int]] = {}
+    for index, action in enumerate(library.actions):
+        if action.kind == "attack":
+            by_signature.setdefault((action.label, action.height, action.direction), []).append(index)
     eff = np.zeros((attacker.size, defender.size))
     window = np.zeros((attacker.size, defender.size, 2))
-    expert = np.zeros((attacker.size, defender.size), dtype=bool)
-    # Expert rows override automatic ones for the pairs they cover (as the composed table
-    # of usdfight.analysis.counters does); several rows on one pair keep the largest
-    # effectiveness over the union of their windows.
-    for row in sorted(rows, key=lambda r: r.source != "expert"):
-        is_expert = row.source == "expert"
-        names = set(row.attacks)
-        signatures = {(own_by_name[n].label, own_by_name[n].height, own_by_name[n].direction)
-                      for n in row.attacks if n in own_by_name}
-        defenses = [defense_index[n] for n in row.defenses if n in defense_index]
-        if not defenses:
+    for a, (key, source_index) in enumerate(attacker.sources):
+        attack = attacker.actions[a]
+        if attack.kind != "attack":
             continue
-        for a, (key, _) in enumerate(attacker.sources):
-            attack = attacker.actions[a]
-            if attack.kind != "attack":
-                continue
-            same_library = key == home
-            if not ((same_library and attack.name in names) or (
-                    not same_library and (attack.label, attack.height, attack.direction)
-                    in signatures)):
-                continue
-            for d in defenses:
-                if expert[a, d] and not is_expert:
-                    continue
-                if is_expert:
-                    if not expert[a, d]:
-                        eff[a, d] = 0.0
-                        window[a, d] = row.window
-                    expert[a, d] = True
-                if eff[a, d] == 0.0:
-                    window[a, d] = row.window
-                else:
-                    window[a, d] = (min(window[a, d, 0], row.window[0]),
-                                    max(window[a, d, 1], row.window[1]))
-                eff[a, d] = max(eff[a, d], row.effectiveness)
+        named = [source_index] if key == home else by_signature.get(
+            (attack.label, attack.height, attack.direction), [])
+        for h in named:
+            shift = float(attacker.hit_time[a] - defender.hit_time[h]) if key != home else 0.0
+            for d, (lo, hi), effect in by_attack.get(h, []):
+                lo, hi = lo + shift, hi + shift
+                if eff[a, d] > 0.0:
+                    lo, hi = min(lo, window[a, d, 0]), max(hi, window[a, d, 1])
+                window[a, d] = (lo, hi)
+                eff[a, d] = max(eff[a, d], effect)
     return CounterMatrix(effectiveness=eff, window=window)
