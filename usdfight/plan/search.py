@@ -58,6 +58,9 @@ CATCH_DAMAGE = 10.0
 REACH_SLACK = 0.0
 """An attack is out of reach when, at its hit time, its effector would miss the opponent's
 body by more than this: zero is the paper's rule (opponent beyond the reaching distance), metres."""
+APPROACH = 0.1
+"""An attack out of reach is kept when it ends at least this much closer to the opponent
+(where the opponent will be then) than it started: a step-in, metres."""
 PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
 AIM_MAX = 0.3
@@ -317,6 +320,10 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 hips, head = torso_at(opp_table, opp, hit_at)
                 gap = segment_distance(fist, hips, head) - BODY_RADIUS
                 far = idx[gap > REACH_SLACK]
+                # A step-in: an attack that ends closer to the opponent by APPROACH is a way
+                # to close the distance (in a real take most forward moves are attacks).
+                closing = np.hypot(ox - x0, oz - z0) - np.hypot(ox - ex, oz - ez) >= APPROACH
+                far = far[~closing[far]]
                 if probe and len(far):
                     return None
                 if len(far) and not _leaves_node(table, me.action, np.delete(cand, far)):
