@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from usdfight.analysis.bodyframe import headings, to_body_frame
-from usdfight.analysis.counters import CounterTable
+from usdfight.analysis.counters import BLOCK_EFFECTIVENESS, CounterTable, protects
 from usdfight.errors import EmptyLibrary
 from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, wrap_angle, yaw_of
 from usdfight.motion.skeleton import fk
@@ -294,7 +294,9 @@ def counter_matrix(attacker: ActionTable, defender: ActionTable,
     attack with its label, height and direction. A window is defense launch minus attack
     launch, so it moves with the hit: an attack that lands ``dt`` seconds later than the one
     a row names gets the row's window shifted by ``dt``. Several rows on one pair keep the
-    largest effectiveness over the union of their windows.
+    largest effectiveness over the union of their windows. An attack of another library
+    with no counterpart in the defender's (no attack of its label, height and direction) is
+    matched to the defenses that cover where it arrives, as the automatic rows are.
     """
     home = defender.sources[0][0]
     library = libraries[home]
@@ -311,12 +313,24 @@ def counter_matrix(attacker: ActionTable, defender: ActionTable,
             by_signature.setdefault((action.label, action.height, action.direction), []).append(index)
     eff = np.zeros((attacker.size, defender.size))
     window = np.zeros((attacker.size, defender.size, 2))
+    defenses = [d for d in range(len(library.actions)) if defender.actions[d].kind == "defense"
+                and defender.protect[d, 1] > defender.protect[d, 0]]
     for a, (key, source_index) in enumerate(attacker.sources):
         attack = attacker.actions[a]
         if attack.kind != "attack":
             continue
         named = [source_index] if key == home else by_signature.get(
             (attack.label, attack.height, attack.direction), [])
+        if key != home and not named:
+            # An attack this performer never threw: matched by where it arrives (the paper's
+            # initial height-and-direction matching), its window from its own hit time.
+            for d in defenses:
+                if protects(defender.actions[d], attack):
+                    lo, hi = defender.protect[d]
+                    window[a, d] = (attacker.hit_time[a] - hi, attacker.hit_time[a] - lo)
+                    eff[a, d] = 1.0 if defender.actions[d].label in DODGE_LABELS \
+                        else BLOCK_EFFECTIVENESS
+            continue
         for h in named:
             shift = float(attacker.hit_time[a] - defender.hit_time[h]) if key != home else 0.0
             for d, (lo, hi), effect in by_attack.get(h, []):
