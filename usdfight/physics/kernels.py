@@ -122,13 +122,17 @@ def _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1):
 
 
 @njit(cache=True)
-def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, pair_j, dt):
+def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i,
+                       pair_j, depth_before, dt):
     """``(P,)`` metres: per particle, the most its capsules close on a contact pair this frame.
 
     For each capsule pair the planned velocities (``plan_velocity`` ``(P, 3)`` m/s) of its
     closest points, along the normal between them (at positions ``x`` ``(P, 3)``), give the
     speed at which the plan drives them together; times ``dt`` s it is how far a contact
-    must push to stop them, and no further than the plan's own motion.
+    must push to stop them. The pair's overlap may also have grown since the last frame
+    ended (``depth_before`` ``(Q,)`` metres) by more: a foot stepping onto the opponent's,
+    a limb returning to its plan. Either is how far the frame's own motion brought them
+    together, what a contact must undo for them to stop at the surface.
     """
     extra = np.zeros(x.shape[0])
     a0 = np.empty(3)
@@ -149,9 +153,9 @@ def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, p
             va = (1.0 - u) * plan_velocity[ia, c] + u * plan_velocity[ib, c]
             vb = (1.0 - v) * plan_velocity[ja, c] + v * plan_velocity[jb, c]
             closing -= (va - vb) * n[c]
-        if closing <= 0.0:
+        step = max(closing * dt, seg_radius[si] + seg_radius[sj] - distance - depth_before[q])
+        if step <= 0.0:
             continue
-        step = closing * dt
         for p in (ia, ib, ja, jb):
             extra[p] = max(extra[p], step)
     return extra
@@ -161,7 +165,8 @@ def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, p
 def _within_budget(done, w, nx, ny, nz, budget):
     """The push ``w`` (m) along unit ``n``, shortened so ``|done + w n|`` stays within ``budget``.
 
-    ``done`` ``(3,)`` is the particle's sum of contact pushes so far this frame, metres.
+    ``done`` ``(3,)`` is how far the particle has moved so far in this frame's relaxation
+    (contacts, bones, floor together), metres.
     """
     ex = done[0] + w * nx
     ey = done[1] + w * ny
@@ -230,16 +235,19 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
            seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
            leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
-           dt):
+           dt, pair_depth):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
 
-    Contacts move a particle in all this frame (the sum of their pushes) no further than
-    they did the frame before (``pushed`` ``(P,)`` metres, updated in place) plus
-    ``push_step`` metres, plus what the
-    planned motion (``plan_velocity`` ``(P, 3)`` m/s, frames ``dt`` s apart) brings its
-    capsules closer to the other fighter's this frame (:func:`_closing_allowance`): a
-    contact's push grows softly over several frames, so contacts that are not hits never
-    jerk limbs, yet a limb swung into the opponent stops at its surface.
+    A contact pushes a particle only while the particle's whole move in this relaxation
+    (contacts, bones and floor together, so pushes its own bones or the floor take back do
+    not count) stays within how far contacts moved it the frame before (``pushed`` ``(P,)``
+    metres, updated in place) plus ``push_step`` metres, plus what the
+    planned motion (``plan_velocity`` ``(P, 3)`` m/s, frames ``dt`` s apart) or the frame's
+    own motion brings its capsules closer to the other fighter's this frame
+    (:func:`_closing_allowance`; ``pair_depth`` ``(Q,)`` holds each pair's overlap when the
+    last frame ended, metres, and is overwritten with this frame's): a contact's push grows
+    softly over several frames, so contacts that are not hits never jerk limbs, yet a limb
+    swung into the opponent stops at its surface.
 
     Pinned particles sit over their ``anchor`` ``(P, 3)`` (x, z) at their planned height
     (``plan`` ``(P, 3)``) and move for nothing but the other fighter's pinned foot: two
@@ -261,9 +269,12 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     a1 = np.empty(3)
     b0 = np.empty(3)
     b1 = np.empty(3)
-    contact = np.zeros((count, 3))
+    start = x.copy()  # where this frame's relaxation began
+    moved = np.zeros(3)
+    touched = np.zeros(count, dtype=np.bool_)
     budget = pushed + push_step + _closing_allowance(
-        x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, pair_i, pair_j, dt)
+        x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, pair_depth,
+        dt)
     for _ in range(iterations):
         for e in range(edge_i.shape[0]):
             i = edge_i[e]
@@ -320,10 +331,10 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 if g < 0.0:
                     w = -w
                 if not pinned[p]:
-                    w = _within_budget(contact[p], w, nx, ny, nz, budget[p])
-                    contact[p, 0] += w * nx
-                    contact[p, 1] += w * ny
-                    contact[p, 2] += w * nz
+                    for c in range(3):
+                        moved[c] = x[p, c] - start[p, c]
+                    w = _within_budget(moved, w, nx, ny, nz, budget[p])
+                    touched[p] = True
                 x[p, 0] += w * nx
                 x[p, 1] += w * ny
                 x[p, 2] += w * nz
@@ -338,7 +349,16 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
                 x[p, 2] = anchor[p, 2]
         _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length)
     for p in range(count):
-        pushed[p] = math.sqrt(contact[p, 0] ** 2 + contact[p, 1] ** 2 + contact[p, 2] ** 2)
+        pushed[p] = 0.0
+        if touched[p]:
+            pushed[p] = math.sqrt((x[p, 0] - start[p, 0]) ** 2 + (x[p, 1] - start[p, 1]) ** 2
+                                  + (x[p, 2] - start[p, 2]) ** 2)
+    for q in range(pair_i.shape[0]):
+        si = pair_i[q]
+        sj = pair_j[q]
+        distance = _capsule_gap(x, seg_a[si], seg_b[si], seg_ta[si], seg_tb[si], seg_a[sj],
+                                seg_b[sj], seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)[3]
+        pair_depth[q] = max(seg_radius[si] + seg_radius[sj] - distance, 0.0)
 
 
 @njit(cache=True)
@@ -512,6 +532,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
     pushed = np.full(count, 1e9)  # the first frame has no motion to jerk: unlimited
     velocity = np.empty(3)
     plan_velocity = np.zeros((count, 3))
+    depth = np.zeros(pair_i.shape[0])  # each pair's overlap when the last frame ended
     for k in range(frames):
         if k > 0:
             for p in range(count):
@@ -550,10 +571,14 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                          seg_fighter, core_i, core_j, SEPARATION_PASSES)
         _reach_pinned_feet(x, held, anchor, plan[k], fighter_of_particle, leg_hip, leg_ankle,
                            leg_ball, leg_reach, foot_reach, reach_share)
+        near = chosen[:n]
+        near_depth = depth[near]
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
-               seg_radius, pair_i[chosen[:n]], pair_j[chosen[:n]], floor[k], held, plan[k],
+               seg_radius, pair_i[near], pair_j[near], floor[k], held, plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
-               iterations, max_push_speed * dt, pushed, plan_velocity, dt)
+               iterations, max_push_speed * dt, pushed, plan_velocity, dt, near_depth)
+        depth[:] = 0.0
+        depth[near] = near_depth
         for p in range(count):
             if starting[p]:
                 anchor[p, 0] = x[p, 0]

@@ -27,11 +27,12 @@ is unstable; an error shrinks no faster than ``max_return_speed``. Per frame, in
    phase, the ankle while the foot is flat; each pinned joint keeps the floor position it
    landed on (its first contact frame is still free, so it lands clear of the opponent),
    at its planned height. Nothing moves a pinned joint but the other fighter's pinned
-   foot: two planted feet pressed together slide apart. The sum of a frame's contact
-   pushes on a joint exceeds the last frame's by at most ``max_push_speed`` times the
-   frame time, plus how far the plan brings the two capsules together that frame: a deep
-   overlap is resolved over several frames instead of in one jerk, yet a limb swung into
-   the opponent stops at the surface.
+   foot: two planted feet pressed together slide apart. How far a frame's relaxation moves
+   a joint that contacts push (what its bones or the floor take back does not count)
+   exceeds the last frame's by at most ``max_push_speed`` times the frame time, plus how
+   far the plan, or the frame's own motion, brings the two capsules together that frame: a
+   deep overlap is resolved over several frames instead of in one jerk, yet a limb swung
+   into the opponent (or a foot stepping onto the opponent's) stops at the surface.
 
 Verlet turns every constraint push into velocity; ``push_inelastic`` of it is taken back, so
 a guard knocked by a punch moves aside without being flung.
@@ -101,10 +102,10 @@ class PhysicsParams:
     """Share of a constraint push (contacts, bones) that does not become velocity (0 is
     Jakobsen's Verlet, where all of it does; 1 moves joints without flinging them)."""
     max_push_speed: float = 1.0
-    """m/s: a frame's contact push on a joint (the sum of its pushes, metres) may exceed the
-    last frame's by this times the frame time, plus how far the plan brings the capsules in
-    contact together that frame; a deeper overlap is resolved over several frames rather
-    than in one jerk (whole bodies are shifted apart first)."""
+    """m/s: how far a frame's relaxation moves a joint that contacts push (metres) may exceed
+    the last frame's by this times the frame time, plus how far the plan or the frame's own
+    motion brings the capsules in contact together that frame; a deeper overlap is resolved
+    over several frames rather than in one jerk (whole bodies are shifted apart first)."""
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
