@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from tests.conftest import mocap_take
 from tests.test_physics_bodies import tiny_skeleton
 from tests.test_physics_solver import standing, world
+from usdfight.analysis.contacts import foot_contacts
 from usdfight.analysis.joints import detect_joints
 from usdfight.motion.bvh import read_bvh
 from usdfight.motion.rotations import quat_from_yaw
@@ -67,4 +69,20 @@ def test_cmu_boxers_face_to_face_stop_passing_through_each_other():
     out = simulate(motions, [], clips[0].fps)
     after = max_penetration(bodies, [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in out])
     assert before.max() > 0.1  # the kinematic bodies overlap by more than 10 cm
+    assert after.max() <= 0.02
+
+
+def test_cmu_boxer_stepping_onto_the_others_planted_foot_stops_at_its_surface():
+    # 13.2 s into these takes staged 0.6 m apart, one boxer's swinging foot comes down on
+    # the other's planted one, pressed between that foot, the floor and its own leg.
+    clips = [read_bvh(mocap_take(key)).slice(0, 800) for key in ("14_01", "13_17")]
+    joints = [detect_joints(c.skeleton) for c in clips]
+    staged = face_to_face(clips[0], joints[0], clips[1], joints[1], gap_m=0.6)
+    motions = [dataclasses.replace(m, lrot=m.lrot[740:], lpos=m.lpos[740:]) for m in staged]
+    planned = [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in staged]
+    support = [foot_contacts(g, clips[0].fps, m.joints)[740:] for g, m in zip(planned, staged)]
+    bodies = [body_capsules(m.skeleton, m.joints) for m in motions]
+    out = simulate(motions, [], clips[0].fps, support=support)
+    after = max_penetration(bodies, [fk(m.lrot, m.lpos, m.skeleton.parents)[1] for m in out])
+    assert max_penetration(bodies, [g[740:] for g in planned]).max() > 0.05
     assert after.max() <= 0.02
