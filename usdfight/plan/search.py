@@ -105,6 +105,10 @@ class Avatar:
     """The current action is a forced reaction (or get-up): no strike lands until it ends,
     so a fighter who is hit recovers instead of being locked in reactions."""
 
+    def __getstate__(self):
+        """Pickle the fields only, not the samples memo of :func:`_samples`."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
 
 @dataclass(eq=False)
 class Context:
@@ -180,27 +184,44 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
         cos, sin = math.cos(avatar.heading), math.sin(avatar.heading)
         return (avatar.x + bx * cos + bz * sin, avatar.z - bx * sin + bz * cos,
                 avatar.heading + table.turn[a] * frac)
-    t = np.minimum(time, avatar.end)
-    frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
+    frac = _fraction(table, avatar, time)
     k = np.rint(frac * (K - 1)).astype(int)
-    px, pz = _hips_world(table, avatar)
+    px, pz, _ = _samples(table, avatar)
     return px[k], pz[k], avatar.heading + table.turn[a] * frac
+
+
+def _fraction(table: ActionTable, avatar: Avatar, time: np.ndarray) -> np.ndarray:
+    """Share of ``avatar``'s current action played at ``time`` (clamped to its cut end)."""
+    t = np.minimum(time, avatar.end)
+    return np.minimum(np.maximum((t - avatar.start) / table.duration[avatar.action], 0.0), 1.0)
+
+
+def _samples(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World hips x and z ``(K,)`` and hips-and-head ``(K, 2, 3)`` of ``avatar``'s action.
+
+    At its sampled instants; computed once per avatar (an avatar state is immutable and
+    shared by every node below the edge that made it) and kept on the object.
+    """
+    memo = avatar.__dict__.get("_samples")
+    if memo is not None and memo[0] is table:
+        return memo[1]
+    a = avatar.action
+    dx, dz = _yaw_apply(avatar.heading, table.hips_path[a, :, 0], table.hips_path[a, :, 1])
+    samples = (avatar.x + dx, avatar.z + dz, _to_world(avatar, table.torso[a]))
+    object.__setattr__(avatar, "_samples", (table, samples))
+    return samples
 
 
 def _hips_world(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
     """World hips ``(K,)`` x and z of ``avatar``'s current action at its sampled instants."""
-    dx, dz = _yaw_apply(avatar.heading, table.hips_path[avatar.action, :, 0],
-                        table.hips_path[avatar.action, :, 1])
-    return avatar.x + dx, avatar.z + dz
+    px, pz, _ = _samples(table, avatar)
+    return px, pz
 
 
 def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.ndarray]:
     """World hips and head ``(..., 3)`` of ``avatar`` at ``time`` (seconds)."""
-    a = avatar.action
-    t = np.minimum(time, avatar.end)
-    frac = np.clip((t - avatar.start) / table.duration[a], 0.0, 1.0)
-    k = np.rint(frac * (K - 1)).astype(int)
-    world = _to_world(avatar, table.torso[a])
+    k = np.rint(_fraction(table, avatar, time) * (K - 1)).astype(int)
+    world = _samples(table, avatar)[2]
     return world[k, 0], world[k, 1]
 
 
@@ -220,7 +241,7 @@ def segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndar
         ap, ab = np.broadcast_arrays(ap, ab)
     t = np.einsum("...i,...i->...", ap, ab) / np.maximum(np.einsum("...i,...i->...", ab, ab),
                                                          1e-12)
-    off = ap - np.clip(t, 0.0, 1.0)[..., None] * ab
+    off = ap - np.minimum(np.maximum(t, 0.0), 1.0)[..., None] * ab
     return np.sqrt(np.einsum("...i,...i->...", off, off))
 
 
@@ -302,7 +323,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         px, pz, _ = position_at(opp_table, opp, hit_at)
         eff = table.effector_at_hit[cand[idx]]
         wanted = np.arctan2(px - x0, pz - z0) - (h0 + np.arctan2(eff[:, 0], eff[:, 2]))
-        aim[idx] = np.clip(wrap_angle(wanted), -AIM_MAX, AIM_MAX)
+        aim[idx] = np.minimum(np.maximum(wrap_angle(wanted), -AIM_MAX), AIM_MAX)
     hc = h0 + aim
     dx, dz = _yaw_apply(hc, table.delta[cand, 0], table.delta[cand, 1])
     ex, ez = x0 + dx, z0 + dz
@@ -413,7 +434,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             idx = np.flatnonzero(resolved)
             otab = ctx.tables[e]
             fist = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
-            frac = np.clip((hit_t - t) / dur[idx], 0.0, 1.0)
+            frac = np.minimum(np.maximum((hit_t - t) / dur[idx], 0.0), 1.0)
             k = np.rint(frac * (K - 1)).astype(int)
             seg = table.torso[cand[idx], k]
             hips = _world_from(seg[:, 0], x0, z0, hc[idx])
@@ -639,7 +660,8 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
         dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
                           segment_distance(hands[:, :, 1], hips, head))
     else:
-        frac = np.clip((times - opp.start) / opp_table.duration[opp.action], 0.0, 1.0)
+        frac = np.minimum(np.maximum((times - opp.start) / opp_table.duration[opp.action], 0.0),
+                          1.0)
         k = np.rint(frac * (K - 1)).astype(int)
         hands = _to_world(opp, opp_table.hands[opp.action, k])
         seg = table.torso[cand]
