@@ -235,7 +235,7 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
            seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
            leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
-           dt, pair_depth):
+           dt, pair_depth, seg_whole):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
 
     A contact pushes a particle only while the particle's whole move in this relaxation
@@ -255,7 +255,8 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     ``apex`` ``(A, 4)``
     is a joint and three of its children: distances alone let the joint pop through its
     children's plane (a mirror image), so its signed height over that plane is held at
-    ``apex_height`` ``(A,)`` metres.
+    ``apex_height`` ``(A,)`` metres. Capsules flagged in ``seg_whole`` ``(S,)`` (fists and
+    feet) are pushed as wholes where touched past their line's end.
     """
     count = x.shape[0]
     bone_inv_mass = np.where(pinned, 0.0, inv_mass)
@@ -313,6 +314,13 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             # Weights of the contact points on joint_a -> joint_b (spheres: all on joint_a).
             gia, gib = 1.0 - u, u
             gja, gjb = 1.0 - v, v
+            # A contact on a free fist or foot past its line's end (knuckles past the hand
+            # joint, toes past the ball) moves it as a whole: as a lever it would pull the
+            # wrist or ankle into what it touches and spin the fist or foot about it.
+            if seg_whole[si] and (u < 0.0 or u > 1.0) and not (pinned[ia] or pinned[ib]):
+                gia, gib = 1.0, 1.0
+            if seg_whole[sj] and (v < 0.0 or v > 1.0) and not (pinned[ja] or pinned[jb]):
+                gja, gjb = 1.0, 1.0
             weights = bone_inv_mass
             denom = (weights[ia] * gia * gia + weights[ib] * gib * gib
                      + weights[ja] * gja * gja + weights[jb] * gjb * gjb)
@@ -509,7 +517,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                seg_ta, seg_tb, seg_radius, seg_fighter, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
                impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory,
-               core_i, core_j, max_push_speed):
+               core_i, core_j, max_push_speed, seg_whole):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -576,7 +584,8 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
                seg_radius, pair_i[near], pair_j[near], floor[k], held, plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
-               iterations, max_push_speed * dt, pushed, plan_velocity, dt, near_depth)
+               iterations, max_push_speed * dt, pushed, plan_velocity, dt, near_depth,
+               seg_whole)
         depth[:] = 0.0
         depth[near] = near_depth
         for p in range(count):

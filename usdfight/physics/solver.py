@@ -22,7 +22,9 @@ is unstable; an error shrinks no faster than ``max_return_speed``. Per frame, in
    reach of its pinned foot moves toward it (as foot-skate cleanup moves the root);
 3. ``iterations`` times: bone and rigidity constraints, pushing apart the capsules of
    different fighters that overlap (the repulsion, as position projection weighted by the
-   particles' masses), the ground plane (no joint below the floor or its planned height),
+   particles' masses; a free fist or foot touched past its end joint, at the knuckles or
+   toes, is pushed as a whole rather than levered about its wrist or ankle,
+   :data:`WHOLE_PARTS`), the ground plane (no joint below the floor or its planned height),
    and the supporting feet pinned: the ball of the foot (toe joint) over the whole contact
    phase, the ankle while the foot is flat; each pinned joint keeps the floor position it
    landed on (its first contact frame is still free, so it lands clear of the opponent),
@@ -69,6 +71,8 @@ log = logging.getLogger(__name__)
 _ALIAS_BONE_M = 1e-4
 CORE_PARTS = ("torso", "pelvis", "neck", "head")
 """Capsules whose overlap moves whole fighters apart (a rigid shift) before limbs are pushed."""
+WHOLE_PARTS = ("hand", "foot")
+"""Capsules a contact past their line's end (knuckles, toes) pushes as wholes, not as levers."""
 WATER_KG_M3 = 1000.0
 """Body density for particle masses, kg per cubic metre."""
 PARTICLE_BASE_KG = 0.2
@@ -482,4 +486,5 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         system.apex_height, stiff, damp, impulse_frame, impulse, 1.0 / fps,
         int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
         float(params.push_inelastic), pair_i[core_pairs].astype(np.int64),
-        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed))
+        pair_j[core_pairs].astype(np.int64), float(params.max_push_speed),
+        np.isin(np.asarray(system.seg_part), WHOLE_PARTS))
