@@ -1,7 +1,9 @@
 """Off-screen pyvista rendering of a :class:`~usdfight.preview.shot.PreviewShot`, frame by frame.
 
 The scene is built once: one capsule mesh per fighter (coloured by team), a floor with a
-one-metre grid, blob contact shadows, optional text labels and a pool of hit-flash spheres.
+one-metre grid, blob contact shadows, optional text labels and pools of event bursts (a warm
+sphere where a hit lands, a cold one where a block stops a strike, a green ring where a strike
+passes a dodge).
 Each frame only swaps point and normal arrays, moves actors and sets colours, then reads the
 pixels back, so a 640x360 frame costs a few milliseconds of numpy plus one llvmpipe render.
 
@@ -19,6 +21,7 @@ import logging
 import os
 import sys
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,10 +54,45 @@ TEAM_PALETTE = (
 """Saturated team colours (linear-ish RGB in [0, 1]), given to teams in order of appearance."""
 
 FLASH_SECONDS = 0.25
-"""How long a hit flash lasts, seconds."""
+"""How long a hit flash (and a block or dodge burst) lasts, seconds."""
 _FLASH_COLOUR = np.array([1.0, 0.97, 0.85])
 _FLASH_MIX = 0.35
 """Largest share of the flash colour mixed into a struck fighter (keeps its team hue)."""
+
+
+class BurstStyle(NamedTuple):
+    """How the burst of one event kind is drawn at the event's point."""
+
+    colour: tuple[float, float, float]
+    """Unlit RGB in [0, 1]; pale tints, so none reads as a team colour."""
+    shape: str
+    """``sphere`` or ``ring`` (a flat annulus turned to face the camera)."""
+    radius_m: tuple[float, float]
+    """Radius at the event frame and how much it grows as the burst fades, metres."""
+
+
+BURST_STYLES = {
+    "hit": BurstStyle((1.0, 0.95, 0.6), "sphere", (0.05, 0.12)),
+    "block": BurstStyle((0.5, 0.82, 1.0), "sphere", (0.09, 0.06)),
+    "dodge": BurstStyle((0.6, 1.0, 0.45), "ring", (0.10, 0.14)),
+}
+"""The event kinds that burst, and how: a hit lands (warm), a block stops the strike (cold),
+a dodge lets it pass (a ring around the point the strike went through)."""
+_RING_INNER = 0.72
+"""Inner radius of the dodge ring as a share of its outer radius."""
+
+
+class Burst(NamedTuple):
+    """One burst shown on one frame."""
+
+    kind: str
+    """A key of :data:`BURST_STYLES`."""
+    point: np.ndarray
+    """``(3,)`` the event's impact point, metres."""
+    weight: float
+    """1 on the event frame, falling to 0 after :data:`FLASH_SECONDS`."""
+
+
 _LABEL_LIFT_M = 0.45
 """Headroom the automatic camera keeps above each head for the three-line label, metres."""
 _KEY_LIGHT_DIRECTION = (0.45, 1.0, 0.6)
@@ -115,8 +153,8 @@ class FrameAnnotations:
     """``(fighters, F)`` damage received so far."""
     flash: np.ndarray
     """``(fighters, F)`` flash weight in [0, 1] of a fighter struck recently."""
-    bursts: list[list[tuple[np.ndarray, float]]]
-    """``[frame]`` impact points ``(3,)`` (metres) and their flash weight."""
+    bursts: list[list[Burst]]
+    """``[frame]`` the hit, block and dodge bursts showing."""
     labelled: np.ndarray
     """``(fighters, F)`` bool, whether a fighter's label is drawn: always for up to
     :data:`CROWD_LABELS` fighters; in bigger crowds only around its hits, given or taken."""
@@ -136,7 +174,7 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
     launch_frames: list[list[tuple[int, str]]] = [[] for _ in range(fighter_count)]
     damage_taken = np.zeros((fighter_count, frames))
     flash = np.zeros((fighter_count, frames))
-    bursts: list[list[tuple[np.ndarray, float]]] = [[] for _ in range(frames)]
+    bursts: list[list[Burst]] = [[] for _ in range(frames)]
     crowd = fighter_count > CROWD_LABELS
     labelled = np.full((fighter_count, frames), not crowd)
     for event in sorted(shot.events, key=lambda e: e.time):
@@ -151,18 +189,18 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
             actor = index[event.actor]
             label = shot.fighters[actor].action_labels.get(event.action, event.action)
             launch_frames[actor].append((first, label))
-        if event.kind in ("hit", "knockdown") and first < frames:
+        if (event.kind == "knockdown" or event.kind in BURST_STYLES) and first < frames:
             age = seconds[first:] - event.time
             weight = np.clip(1.0 - age / FLASH_SECONDS, 0.0, 1.0)
-            if event.target in index:
+            if event.kind in ("hit", "knockdown") and event.target in index:
                 target = index[event.target]
                 if event.kind == "hit":
                     damage_taken[target, first:] += event.damage
                 flash[target, first:] = np.maximum(flash[target, first:], weight)
-            if event.kind == "hit":
+            if event.kind in BURST_STYLES:
+                point = np.asarray(event.point, dtype=float)
                 for offset in np.flatnonzero(weight > 0):
-                    bursts[first + offset].append((np.asarray(event.point, dtype=float),
-                                                   float(weight[offset])))
+                    bursts[first + offset].append(Burst(event.kind, point, float(weight[offset])))
     actions = []
     for launches in launch_frames:
         labels = [""] * frames
@@ -302,13 +340,19 @@ class FrameRenderer:
             self._fighter_actors.append(actor)
 
     def _add_bursts(self) -> None:
-        pool = max((len(bursts) for bursts in self.annotations.bursts), default=0)
-        self._burst_actors = []
-        for _ in range(pool):
-            actor = self._plotter.add_mesh(pv.Icosphere(radius=1.0, nsub=1), color=(1.0, 0.95, 0.6),
-                                           lighting=False, opacity=0.85)
-            actor.SetVisibility(False)
-            self._burst_actors.append(actor)
+        """A pool of unit-sized burst actors per kind, as many as that kind shows at once."""
+        self._burst_actors: dict[str, list[pv.Actor]] = {}
+        for kind, style in BURST_STYLES.items():
+            pool = max((sum(b.kind == kind for b in bursts) for bursts in self.annotations.bursts),
+                       default=0)
+            shape = (pv.Icosphere(radius=1.0, nsub=1) if style.shape == "sphere" else
+                     pv.Disc(inner=_RING_INNER, outer=1.0, normal=(0.0, 0.0, 1.0), c_res=32))
+            self._burst_actors[kind] = []
+            for _ in range(pool):
+                actor = self._plotter.add_mesh(shape, color=style.colour, lighting=False,
+                                               opacity=0.85)
+                actor.SetVisibility(False)
+                self._burst_actors[kind].append(actor)
 
     def _add_overlay(self) -> None:
         renderer = self._plotter.renderer
@@ -347,9 +391,9 @@ class FrameRenderer:
             colour = (1.0 - weight) * np.asarray(self.colours[fighter.team]) + weight * _FLASH_COLOUR
             self._fighter_actors[i].GetProperty().SetColor(*colour)
         self._pose_shadows(frame)
-        self._pose_bursts(frame)
         if move_camera:
             self._pose_camera(frame)
+        self._pose_bursts(frame)  # after the camera: rings turn to face it
         if self.overlay:
             self._pose_overlay(frame)
             for label in self._labels:  # labels follow the shot camera only
@@ -390,15 +434,27 @@ class FrameRenderer:
         self._shadow_image.Modified()
 
     def _pose_bursts(self, frame: int) -> None:
-        bursts = self.annotations.bursts[frame]
-        for k, actor in enumerate(self._burst_actors):
-            if k < len(bursts):
-                point, weight = bursts[k]
-                actor.SetPosition(*point)
-                actor.SetScale(0.05 + 0.12 * (1.0 - weight))
-                actor.GetProperty().SetOpacity(0.3 + 0.6 * weight)
-                actor.SetVisibility(True)
-            else:
+        """Place, size and fade each burst of ``frame``; unit shapes are turned to face the
+        current camera (what a ring needs; a sphere does not mind), then scaled and moved."""
+        vtk_camera = self._plotter.camera
+        towards = np.subtract(vtk_camera.GetPosition(), vtk_camera.GetFocalPoint())
+        towards /= max(float(np.linalg.norm(towards)), 1e-9)
+        right = np.cross(vtk_camera.GetViewUp(), towards)
+        right /= max(float(np.linalg.norm(right)), 1e-9)
+        facing = np.stack([right, np.cross(towards, right), towards], axis=1)
+        used = dict.fromkeys(self._burst_actors, 0)
+        for burst in self.annotations.bursts[frame]:
+            actor = self._burst_actors[burst.kind][used[burst.kind]]
+            used[burst.kind] += 1
+            start, growth = BURST_STYLES[burst.kind].radius_m
+            matrix = np.eye(4)
+            matrix[:3, :3] = facing * (start + growth * (1.0 - burst.weight))
+            matrix[:3, 3] = burst.point
+            actor.user_matrix = matrix
+            actor.GetProperty().SetOpacity(0.3 + 0.6 * burst.weight)
+            actor.SetVisibility(True)
+        for kind, actors in self._burst_actors.items():
+            for actor in actors[used[kind]:]:
                 actor.SetVisibility(False)
 
     def _pose_overlay(self, frame: int) -> None:
@@ -421,7 +477,8 @@ class FrameRenderer:
             label.SetPosition(float(pixel[0, 0]), float(self.height - pixel[0, 1]))
         if self._title is not None:
             time_code = self.shot.time_codes[frame]
-            self._title.SetInput(f"{self.shot.name}  {time_code:g}")
+            kinds = dict.fromkeys(burst.kind for burst in annotations.bursts[frame])
+            self._title.SetInput("  ".join([self.shot.name, f"{time_code:g}", *kinds]))
 
     def render(self, frame: int) -> np.ndarray:
         """The image of frame index ``frame``: ``(height, width, 3)`` uint8 sRGB, top row first."""
