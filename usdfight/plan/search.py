@@ -156,8 +156,10 @@ class Stats:
     """Search counters (reset per decision by the caller when wanted)."""
 
     nodes: int = 0
+    """Nodes visited, killer probes (:meth:`Searcher._killer_cut`) that cut included."""
     leaves: int = 0
     candidates: int = 0
+    """Choices met at fully expanded free nodes (a probe tests one choice and is not counted)."""
     pruned: int = 0
     out_of_reach: int = 0
     idle_defense: int = 0
