@@ -103,9 +103,11 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "not reached yet: in this model a defender whose node falls between an attack's launch "
-    "and its hit always sees it, so the slow tired strikes are avoided or counter-hit and "
-    "searching deeper does not make up for them (issue 5 asks for >= 60%)"))
+    "not reached: the sample tired performer's actions last about 2.6 times the energetic's "
+    "(78 against 201 actions in 2 minutes, its pauses inside them) and energetic punches land "
+    "0.18 s after launch (median), before any defense protects (0.20 s); searching depth 5 "
+    "finds no action without such an opening, so the tired fighter lands 0 or 1 strikes a "
+    "bout (issue 5 asks it to out-damage the energetic fighter in >= 60% of bouts)"))
 def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
     deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
