@@ -212,3 +212,34 @@ def test_the_chaser_never_runs_through_the_runaway_in_the_scenario_shot():
         hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
     assert any(e.kind == "caught" for e in result.events)
     assert np.linalg.norm(hips[0] - hips[1], axis=-1).min() >= 0.3
+
+
+def test_counter_windows_move_with_the_attackers_hit_time_across_libraries():
+    from usdfight.analysis.counters import BLOCK_EFFECTIVENESS
+    from usdfight.plan.features import build_action_table, counter_matrix
+
+    fast, slow = pf.library("fast"), pf.library("slow", speed=0.5)
+    # The fast performer also throws a jab to the body the slow one never threw.
+    jab = next(i for i, a in enumerate(fast.actions) if a.label == "hook")
+    fast.actions[jab] = dataclasses.replace(fast.actions[jab], label="jab", height="middle",
+                                            direction="middle")
+    libraries = {"fast": fast, "slow": slow}
+    attacker = build_action_table(pf.fighter("/A", library="fast"), libraries)
+    defender = build_action_table(pf.fighter("/B", library="slow"), libraries)
+    matrix = counter_matrix(attacker, defender, libraries)
+    label = {a.label: i for i, a in enumerate(defender.actions)}
+    straight = next(i for i, a in enumerate(attacker.actions) if a.label == "straight")
+    own_straight = next(i for i, a in enumerate(defender.actions) if a.label == "straight")
+    row = next(c for c in slow.counters if c.name == "c_straight_block")
+    shift = attacker.hit_time[straight] - defender.hit_time[own_straight]
+    assert shift < 0
+    np.testing.assert_allclose(matrix.window[straight, label["block"]],
+                               np.array(row.window) + shift)
+    # Matched by where it arrives: a block covers the body, a duck does not.
+    lo, hi = defender.protect[label["block"]]
+    np.testing.assert_allclose(matrix.window[jab, label["block"]],
+                               (attacker.hit_time[jab] - hi, attacker.hit_time[jab] - lo))
+    assert matrix.effectiveness[jab, label["block"]] == BLOCK_EFFECTIVENESS
+    assert matrix.effectiveness[jab, label["duck"]] == 0.0
+    same = counter_matrix(defender, defender, libraries)
+    np.testing.assert_allclose(same.window[own_straight, label["block"]], row.window)

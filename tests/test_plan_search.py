@@ -220,3 +220,45 @@ def test_a_fighter_reacting_to_a_hit_is_not_struck_again_until_it_recovers(conte
     exp = expand(context, State((state.avatars[0], fresh), ((), ())), 0, 0,
                  candidates=np.array([straight]))
     assert exp.own_lands[0]
+
+
+def test_a_killer_probe_agrees_with_the_full_expansion(context):
+    rng = np.random.default_rng(11)
+    checked = refused = 0
+    for _ in range(60):
+        state = random_state(context, rng)
+        chooser = next_chooser(context, state, 0)
+        if state.avatars[chooser].forced >= 0:
+            continue
+        full = expand(context, state, chooser, 0)
+        value = dict(zip(full.candidates.tolist(), full.value.tolist()))
+        successors = context.tables[chooser].successors[state.avatars[chooser].action]
+        everything_kept = len(full.candidates) == len(successors)
+        for action in successors:
+            probe = expand(context, state, chooser, 0, candidates=np.array([action]), probe=True)
+            if probe is None:
+                refused += 1
+                # Refused only when the choice is pruned, when its pruning depends on the
+                # others (an attack), or when the node pruned all and so kept all.
+                assert action not in value or context.tables[chooser].kind[action] == 0 \
+                    or everything_kept
+                continue
+            checked += 1
+            assert action in value, "a probe passed a choice the node prunes"
+            assert probe.value[0] == pytest.approx(value[action], rel=1e-12, abs=1e-9)
+    assert checked > 100 and refused > 10
+
+
+def test_an_attack_out_of_reach_that_steps_in_is_kept(context):
+    table = context.tables[0]
+    straight = int(np.flatnonzero(np.array([a.label == "straight" for a in table.actions]))[0])
+    hook = int(np.flatnonzero(np.array([a.label == "hook" for a in table.actions]))[0])
+    lunge = table.delta.copy()
+    lunge[straight] = (0.0, 0.6)
+    ctx = dataclasses.replace(context, tables=[dataclasses.replace(table, delta=lunge),
+                                               context.tables[1]])
+    far = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
+                 Avatar(0.0, 2.5, np.pi, 0, -0.3, 0.2, target=0)), ((), ()))
+    kept = expand(ctx, far, 0, 0).candidates
+    assert straight in kept and hook not in kept
+    assert straight not in expand(context, far, 0, 0).candidates
