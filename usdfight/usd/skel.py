@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 
 _Y_TO_Z = np.array([np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)])
 """Quaternion (x, y, z, w) turning Y-up space into Z-up space: +90 degrees about X."""
+NOISE = 1e-9
+"""Written rotation components and translations smaller than this are written as 0."""
 
 
 def up_axis_rotation(up_axis: str) -> np.ndarray:
@@ -163,8 +165,8 @@ def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.n
         stage_lrot, stage_lpos = _rigid_to_roots(stage_lrot, stage_lpos - np.where(
             (skeleton.parents < 0)[:, None], translation, 0.0), skeleton.parents, inverse,
             1.0 / scale, np.zeros(3))
-    rotations = stage_lrot.astype(np.float32)
-    translations = stage_lpos.astype(np.float32)
+    rotations = _canonical(stage_lrot)
+    translations = _canonical(stage_lpos)
     scales = Vt.Vec3hArray.FromNumpy(np.ones((joint_count, 3), dtype=np.float16))
     animation = UsdSkel.Animation(define_leaf(stage, path, "SkelAnimation"))
     animation.CreateJointsAttr(Vt.TokenArray(joint_tokens(skeleton)))
@@ -178,6 +180,18 @@ def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.n
             rotations_attr.Set(Vt.QuatfArray.FromNumpy(rotations[frame]), code)
             scales_attr.Set(scales, code)
     return animation
+
+
+def _canonical(values: np.ndarray) -> np.ndarray:
+    """``values`` as float32 with rounding noise (magnitude under :data:`NOISE`) set to 0.
+
+    Components that are zero in exact arithmetic come out of trigonometry as +-1e-17 or so,
+    with a sign that depends on the machine's math library; writing them as 0 keeps layers
+    byte-identical from one machine to the next.
+    """
+    out = values.astype(np.float32)
+    out[np.abs(out) < NOISE] = 0.0
+    return out
 
 
 def read_animation(path: str | os.PathLike, prim_path: str | None = None) -> Clip:
