@@ -836,9 +836,10 @@ class Searcher:
         self.root = root
         self.prune = prune
         self.stats = Stats()
-        self.killers: dict[int, int] | None = {} if killers else None
-        """Per chooser, its best reply at the last node before the horizon searched last
-        (the killer heuristic, see :meth:`_killer_cut`); ``None`` turns it off."""
+        self.killers: dict | None = {} if killers else None
+        """The killer heuristic (``None`` turns it off): per chooser, its best reply at the
+        last node one ply above the leaves searched (:meth:`_killer_cut`), and per (chooser,
+        plies left), its best choice at the last such node (:meth:`_killer_first`)."""
 
     def _maximising(self, chooser: int) -> bool:
         return self.ctx.teams[chooser] == self.ctx.teams[self.root]
@@ -890,25 +891,40 @@ class Searcher:
                 self.killers[chooser] = int(exp.candidates[order[0]])
             best = float(values[order[0]])
             return best
-        if maximising:
-            best = -math.inf
-            for k in order:
-                v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
-                                   float(values[k]))
-                best = max(best, v)
-                alpha = max(alpha, best)
-                if alpha >= beta:
-                    break
-            return best
-        best = math.inf
+        order = self._killer_first(chooser, depth, exp, order)
+        best = -math.inf if maximising else math.inf
+        best_k = int(order[0])
         for k in order:
             v = self.alphabeta(child(self.ctx, state, exp, int(k)), depth - 1, alpha, beta,
                                float(values[k]))
-            best = min(best, v)
-            beta = min(beta, best)
+            if (v > best) if maximising else (v < best):
+                best, best_k = v, int(k)
+            if maximising:
+                alpha = max(alpha, best)
+            else:
+                beta = min(beta, best)
             if alpha >= beta:
                 break
+        if self.killers is not None:
+            self.killers[(chooser, depth)] = int(exp.candidates[best_k])
         return best
+
+    def _killer_first(self, chooser: int, depth: int, exp: Expansion,
+                      order: np.ndarray) -> np.ndarray:
+        """``order`` with the chooser's best choice at the last node of this depth first.
+
+        The move ordering of the killer heuristic: the beam (the set searched) is unchanged,
+        only the order in which alpha-beta visits it.
+        """
+        if self.killers is None:
+            return order
+        killer = self.killers.get((chooser, depth))
+        if killer is None:
+            return order
+        at = np.flatnonzero(exp.candidates[order] == killer)
+        if not len(at) or at[0] == 0:
+            return order
+        return np.concatenate([order[at[:1]], np.delete(order, at[0])])
 
     def _killer_cut(self, state: State, chooser: int, maximising: bool, alpha: float,
                     beta: float, path: float) -> float | None:
