@@ -229,3 +229,44 @@ def test_speed_limit_never_leaves_a_joint_further_behind_its_particle_than_the_t
     assert np.linalg.norm(world(held) - simulated, axis=-1).max() <= 0.005 + 1e-9
     speeds = angular_speeds(held.lrot, 60.0)[:, 11]
     assert speeds[9] < np.pi / 2 * 60.0  # it still lags, by the tolerance
+
+
+def snap_kick(frames: int = 60) -> FighterMotion:
+    """The tiny figure raising its right thigh, then snapping the shin out toe first (~13 m/s)."""
+    from scipy.spatial.transform import Rotation
+
+    def ease(start: int, stop: int) -> np.ndarray:
+        t = np.clip((np.arange(frames) - start) / (stop - start), 0.0, 1.0)
+        return t * t * (3.0 - 2.0 * t)
+
+    motion = standing("/A", 0.0, 0.0, frames)
+    chamber, snap = ease(10, 25), ease(28, 34)
+    for joint, angle in ((7, -1.5 * chamber), (8, 1.8 * chamber * (1.0 - snap)),
+                         (9, 1.2 * chamber)):  # hip, knee, ankle about x
+        motion.lrot[:, joint] = Rotation.from_rotvec(np.outer(angle, [1.0, 0.0, 0.0])).as_quat()
+    return motion
+
+
+def test_a_fast_kick_stopped_by_the_body_turns_the_shin_not_the_ankle():
+    kicker = snap_kick()
+    target = standing("/B", 0.9, np.pi, 60)  # the toe meets its pelvis, planned 11 cm deep
+    support = [both_feet_down(kicker), both_feet_down(target)]
+    support[0][10:, 1] = False  # the kicking foot leaves the floor
+    bodies = [body_capsules(m.skeleton, m.joints) for m in (kicker, target)]
+    assert max_penetration(bodies, [world(kicker), world(target)]).max() > 0.1
+    limit = 10.0  # rad/s; the plan's ankle turns at most 7.2
+    planned = angular_speeds(kicker.lrot, 60.0)
+    ankle = kicker.joints.right_foot
+    speeds = {}
+    for hold in (PhysicsParams().hold_bend_speed, np.inf):
+        out, particles = simulate_particles([kicker, target], [], 60.0, support,
+                                            PhysicsParams(hold_bend_speed=hold),
+                                            speed_limits=[limit, limit])
+        speeds[hold] = angular_speeds(out[0].lrot, 60.0)
+        if np.isfinite(hold):
+            assert max_penetration(bodies, [world(m) for m in out]).max() <= 0.02
+            assert max(np.linalg.norm(world(m) - p, axis=-1).max()
+                       for m, p in zip(out, particles)) < 0.01
+    held = speeds[PhysicsParams().hold_bend_speed]
+    assert np.all(held <= np.maximum(limit, planned) + 1e-6)
+    assert speeds[np.inf][:, ankle].max() > 2.0 * limit  # unheld, the stop spins the ankle

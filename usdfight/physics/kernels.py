@@ -121,6 +121,22 @@ def _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1):
     return nx / distance, ny / distance, nz / distance
 
 
+@njit(cache=True, inline="always")
+def _closing_speed(velocity, ia, ib, ja, jb, u, v, nx, ny, nz):
+    """m/s at which particle velocities ``(P, 3)`` (m/s) drive two capsules' points together.
+
+    The points lie at ``u`` on the line from particle ``ia`` to ``ib`` and ``v`` on that
+    from ``ja`` to ``jb``; ``n`` is the unit normal from the second point to the first.
+    """
+    closing = 0.0
+    n = (nx, ny, nz)
+    for c in range(3):
+        va = (1.0 - u) * velocity[ia, c] + u * velocity[ib, c]
+        vb = (1.0 - v) * velocity[ja, c] + v * velocity[jb, c]
+        closing -= (va - vb) * n[c]
+    return closing
+
+
 @njit(cache=True)
 def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i,
                        pair_j, depth_before, dt):
@@ -147,12 +163,7 @@ def _closing_allowance(x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, seg_radiu
             x, ia, ib, seg_ta[si], seg_tb[si], ja, jb, seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)
         nx, ny, nz = _unit_normal(nx, ny, nz, distance, a0, a1, b0, b1)
         u, v = _line_params(seg_a, seg_b, seg_ta, seg_tb, si, sj, s, t)
-        closing = 0.0
-        n = (nx, ny, nz)
-        for c in range(3):
-            va = (1.0 - u) * plan_velocity[ia, c] + u * plan_velocity[ib, c]
-            vb = (1.0 - v) * plan_velocity[ja, c] + v * plan_velocity[jb, c]
-            closing -= (va - vb) * n[c]
+        closing = _closing_speed(plan_velocity, ia, ib, ja, jb, u, v, nx, ny, nz)
         step = max(closing * dt, seg_radius[si] + seg_radius[sj] - distance - depth_before[q])
         if step <= 0.0:
             continue
@@ -208,6 +219,50 @@ def _hold_apex(x, inv_mass, group, height):
 
 
 @njit(cache=True)
+def _hold_bend(x, inv_mass, i, a, b, before):
+    """Move particle ``a`` so bone ``a -> b`` turns as bone ``i -> a`` has since ``before``.
+
+    The direction of ``a -> b`` at positions ``before`` ``(P, 3)`` is carried by the shortest
+    arc from the direction ``i -> a`` had there to its direction now (the swing
+    :mod:`.retarget` rebuilds joint rotations with), so the joint at ``a`` keeps the bend,
+    and its local rotation, it had; ``b`` (where the contact is) stays put and the bone
+    keeps its current length.
+    """
+    if inv_mass[a] <= 0.0:
+        return
+    px = before[a, 0] - before[i, 0]
+    py = before[a, 1] - before[i, 1]
+    pz = before[a, 2] - before[i, 2]
+    sx, sy, sz = x[a, 0] - x[i, 0], x[a, 1] - x[i, 1], x[a, 2] - x[i, 2]
+    pn = math.sqrt(px * px + py * py + pz * pz)
+    sn = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if pn < 1e-9 or sn < 1e-9:
+        return
+    px, py, pz = px / pn, py / pn, pz / pn
+    sx, sy, sz = sx / sn, sy / sn, sz / sn
+    cos = px * sx + py * sy + pz * sz
+    if cos <= -0.99:
+        return  # turned half round: no well-defined shortest arc
+    wx, wy, wz = py * sz - pz * sy, pz * sx - px * sz, px * sy - py * sx
+    vx = before[b, 0] - before[a, 0]
+    vy = before[b, 1] - before[a, 1]
+    vz = before[b, 2] - before[a, 2]
+    now = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
+    scale = math.sqrt(now / max(vx * vx + vy * vy + vz * vz, 1e-18))
+    vx, vy, vz = vx * scale, vy * scale, vz * scale
+    along = (wx * vx + wy * vy + wz * vz) / (1.0 + cos)
+    tx = cos * vx + wy * vz - wz * vy + along * wx
+    ty = cos * vy + wz * vx - wx * vz + along * wy
+    tz = cos * vz + wx * vy - wy * vx + along * wz
+    dx = x[b, 0] - x[a, 0] - tx
+    dy = x[b, 1] - x[a, 1] - ty
+    dz = x[b, 2] - x[a, 2] - tz
+    x[a, 0] += dx
+    x[a, 1] += dy
+    x[a, 2] += dz
+
+
+@njit(cache=True)
 def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
     """Where ankle and ball are both pinned, slide the ankle horizontally to the foot's length.
 
@@ -235,7 +290,7 @@ def _fit_flat_feet(x, pinned, leg_ankle, leg_ball, foot_length):
 def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
            seg_radius, pair_i, pair_j, floor, pinned, plan, anchor, apex, apex_height,
            leg_ankle, leg_ball, foot_length, iterations, push_step, pushed, plan_velocity,
-           dt, pair_depth, seg_whole):
+           dt, pair_depth, seg_whole, seg_hold, hold_speed, own_velocity):
     """Project bones, capsule contacts, ground and pins on ``x`` ``(P, 3)`` in place.
 
     A contact pushes a particle only while the particle's whole move in this relaxation
@@ -256,7 +311,13 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     is a joint and three of its children: distances alone let the joint pop through its
     children's plane (a mirror image), so its signed height over that plane is held at
     ``apex_height`` ``(A,)`` metres. Capsules flagged in ``seg_whole`` ``(S,)`` (fists and
-    feet) are pushed as wholes where touched past their line's end.
+    feet) are pushed as wholes where touched past their line's end. Once such a push meets
+    one that this frame's own motion (``own_velocity`` ``(P, 3)`` m/s, particles' moves into
+    the frame) drives into the opponent faster than ``hold_speed`` m/s (a kick, not a step),
+    and whose ``seg_hold`` ``(S,)`` is a particle (the joint above its line's first joint,
+    else -1), every later pass first holds the bend at that first joint (the ankle) where
+    this relaxation began (:func:`_hold_bend`): the bone above (the shin) turns with the
+    stopped foot instead of the stop spinning the ankle faster than any capture does.
     """
     count = x.shape[0]
     bone_inv_mass = np.where(pinned, 0.0, inv_mass)
@@ -273,10 +334,15 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
     start = x.copy()  # where this frame's relaxation began
     moved = np.zeros(3)
     touched = np.zeros(count, dtype=np.bool_)
+    holding = np.zeros(seg_a.shape[0], dtype=np.bool_)
     budget = pushed + push_step + _closing_allowance(
         x, plan_velocity, seg_a, seg_b, seg_ta, seg_tb, seg_radius, pair_i, pair_j, pair_depth,
         dt)
     for _ in range(iterations):
+        # Bends held last pass go first, so the bones have their say after them.
+        for g in range(seg_a.shape[0]):
+            if holding[g]:
+                _hold_bend(x, bone_inv_mass, seg_hold[g], seg_a[g], seg_b[g], start)
         for e in range(edge_i.shape[0]):
             i = edge_i[e]
             j = edge_j[e]
@@ -317,10 +383,13 @@ def _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_t
             # A contact on a free fist or foot past its line's end (knuckles past the hand
             # joint, toes past the ball) moves it as a whole: as a lever it would pull the
             # wrist or ankle into what it touches and spin the fist or foot about it.
+            swung = _closing_speed(own_velocity, ia, ib, ja, jb, u, v, nx, ny, nz) > hold_speed
             if seg_whole[si] and (u < 0.0 or u > 1.0) and not (pinned[ia] or pinned[ib]):
                 gia, gib = 1.0, 1.0
+                holding[si] = holding[si] or (swung and seg_hold[si] >= 0)
             if seg_whole[sj] and (v < 0.0 or v > 1.0) and not (pinned[ja] or pinned[jb]):
                 gja, gjb = 1.0, 1.0
+                holding[sj] = holding[sj] or (swung and seg_hold[sj] >= 0)
             weights = bone_inv_mass
             denom = (weights[ia] * gia * gia + weights[ib] * gib * gib
                      + weights[ja] * gja * gja + weights[jb] * gjb * gjb)
@@ -517,7 +586,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                seg_ta, seg_tb, seg_radius, seg_fighter, pair_i, pair_j, floor, pinned, leg_hip, leg_ankle,
                leg_ball, leg_reach, foot_reach, reach_share, apex, apex_height, stiff, damp,
                impulse_frame, impulse, dt, iterations, margin, max_error_speed, push_memory,
-               core_i, core_j, max_push_speed, seg_whole):
+               core_i, core_j, max_push_speed, seg_whole, seg_hold, hold_speed):
     """Simulated positions ``(F, P, 3)`` tracking ``plan`` ``(F, P, 3)``; see the solver docs.
 
     ``stiff``/``damp`` ``(F, N)`` are the implicit PD factors per frame and fighter,
@@ -540,6 +609,7 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
     pushed = np.full(count, 1e9)  # the first frame has no motion to jerk: unlimited
     velocity = np.empty(3)
     plan_velocity = np.zeros((count, 3))
+    own_velocity = np.zeros((count, 3))  # each particle's move into this frame, m/s
     depth = np.zeros(pair_i.shape[0])  # each pair's overlap when the last frame ended
     for k in range(frames):
         if k > 0:
@@ -581,11 +651,15 @@ def run_frames(plan, fighter_of_particle, inv_mass, edge_i, edge_j, edge_length,
                            leg_ball, leg_reach, foot_reach, reach_share)
         near = chosen[:n]
         near_depth = depth[near]
+        if k > 0:
+            for p in range(count):
+                for c in range(3):
+                    own_velocity[p, c] = (x[p, c] - out[k - 1, p, c]) / dt
         _relax(x, inv_mass, edge_i, edge_j, edge_length, seg_a, seg_b, seg_ta, seg_tb,
                seg_radius, pair_i[near], pair_j[near], floor[k], held, plan[k],
                anchor, apex, apex_height, leg_ankle, leg_ball, foot_reach - leg_reach,
                iterations, max_push_speed * dt, pushed, plan_velocity, dt, near_depth,
-               seg_whole)
+               seg_whole, seg_hold, hold_speed, own_velocity)
         depth[:] = 0.0
         depth[near] = near_depth
         for p in range(count):

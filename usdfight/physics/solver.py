@@ -24,9 +24,11 @@ is unstable; an error shrinks no faster than ``max_return_speed``. Per frame, in
    different fighters that overlap (the repulsion, as position projection weighted by the
    particles' masses; a free fist or foot touched past its end joint, at the knuckles or
    toes, is pushed as a whole rather than levered about its wrist or ankle,
-   :data:`WHOLE_PARTS`), the ground plane (no joint below the floor or its planned height),
-   and the supporting feet pinned: the ball of the foot (toe joint) over the whole contact
-   phase, the ankle while the foot is flat; each pinned joint keeps the floor position it
+   :data:`WHOLE_PARTS`; a foot so stopped in a kick, faster than ``hold_bend_speed``, keeps
+   its ankle's bend, so the shin turns with it instead of the ankle spinning), the ground
+   plane (no joint below the floor or its planned height), and the supporting feet pinned:
+   the ball of the foot (toe joint) over the whole contact phase, the ankle while the foot
+   is flat; each pinned joint keeps the floor position it
    landed on (its first contact frame is still free, so it lands clear of the opponent),
    at its planned height. Nothing moves a pinned joint but the other fighter's pinned
    foot: two planted feet pressed together slide apart. How far a frame's relaxation moves
@@ -73,6 +75,9 @@ CORE_PARTS = ("torso", "pelvis", "neck", "head")
 """Capsules whose overlap moves whole fighters apart (a rigid shift) before limbs are pushed."""
 WHOLE_PARTS = ("hand", "foot")
 """Capsules a contact past their line's end (knuckles, toes) pushes as wholes, not as levers."""
+HOLD_PARTS = ("foot",)
+"""Of :data:`WHOLE_PARTS`, those whose first joint (the ankle) keeps its bend while a fast
+contact pushes them as wholes (:attr:`PhysicsParams.hold_bend_speed`)."""
 WATER_KG_M3 = 1000.0
 """Body density for particle masses, kg per cubic metre."""
 PARTICLE_BASE_KG = 0.2
@@ -110,6 +115,12 @@ class PhysicsParams:
     the last frame's by this times the frame time, plus how far the plan or the frame's own
     motion brings the capsules in contact together that frame; a deeper overlap is resolved
     over several frames rather than in one jerk (whole bodies are shifted apart first)."""
+    hold_bend_speed: float = 4.0
+    """m/s: a free foot (:data:`HOLD_PARTS`) touched past its toe joint while its own motion
+    that frame drives it into the opponent faster than this (a kick; feet stepping on each
+    other in the CMU boxing takes close at up to 3.2 m/s) keeps the ankle's bend while it
+    is stopped: the shin turns with the foot, rather than the stop spinning the ankle past
+    any speed of the capture."""
     max_return_speed: float = 3.0
     """Fastest a joint's error from the plan may shrink, m/s, so a joint held back (a foot
     blocked by the opponent's leg) glides back to the plan instead of snapping."""
@@ -162,6 +173,9 @@ class ParticleSystem:
     """``(A,)`` signed rest height of the joint over its children's plane, metres."""
     seg_part: tuple[str, ...] = ()
     """Body part of each capsule (:data:`usdfight.physics.bodies.PARTS`)."""
+    seg_hold: np.ndarray | None = None
+    """``(S,)`` for a :data:`HOLD_PARTS` capsule, the particle of the joint above its line's
+    first joint (a foot's knee), else -1."""
 
     @property
     def particle_count(self) -> int:
@@ -189,6 +203,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
     masses = []
     apex, apex_height = [], []
     parts: list[str] = []
+    holds = []
     base = 0
     for f, (motion, body) in enumerate(zip(motions, bodies)):
         skeleton = motion.skeleton
@@ -231,6 +246,7 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         segs["r"].append(body.radius)
         segs["f"].append(np.full(body.segment_count, f))
         parts.extend(body.part)
+        holds.append(_hold_particles(body, parents, glob))
         mass = np.full(count, PARTICLE_BASE_KG)
         centre = np.clip(0.5 * (body.t_a + body.t_b), 0.0, 1.0)
         length = np.abs(body.t_b - body.t_a) * np.linalg.norm(
@@ -262,7 +278,21 @@ def build_system(motions: list[FighterMotion], bodies: list[BodyModel]) -> Parti
         np.concatenate(segs["a"]), np.concatenate(segs["b"]), np.concatenate(segs["ta"]),
         np.concatenate(segs["tb"]), np.concatenate(segs["r"]), np.concatenate(segs["f"]), feet,
         leg_hips, leg_lengths, foot_lengths, np.concatenate(masses), np.asarray(apex, dtype=np.int64).reshape(-1, 4),
-        np.asarray(apex_height, dtype=float), tuple(parts))
+        np.asarray(apex_height, dtype=float), tuple(parts), np.concatenate(holds))
+
+
+def _hold_particles(body: BodyModel, parents: np.ndarray, glob: np.ndarray) -> np.ndarray:
+    """``(S,)`` per capsule of ``body``: :attr:`ParticleSystem.seg_hold` (global indices)."""
+    hold = np.full(body.segment_count, -1, dtype=np.int64)
+    for s, (part, a, b) in enumerate(zip(body.part, body.joint_a, body.joint_b)):
+        if part not in HOLD_PARTS or glob[a] == glob[b]:
+            continue
+        above = int(parents[a])
+        while above >= 0 and glob[above] == glob[a]:
+            above = int(parents[above])
+        if above >= 0:
+            hold[s] = glob[above]
+    return hold
 
 
 FLAT_FOOT_M = 0.02
@@ -487,4 +517,5 @@ def run_particles(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         int(params.iterations), float(params.collision_margin_m), float(params.max_return_speed),
         float(params.push_inelastic), pair_i[core_pairs].astype(np.int64),
         pair_j[core_pairs].astype(np.int64), float(params.max_push_speed),
-        np.isin(np.asarray(system.seg_part), WHOLE_PARTS))
+        np.isin(np.asarray(system.seg_part), WHOLE_PARTS), system.seg_hold,
+        float(params.hold_bend_speed))
