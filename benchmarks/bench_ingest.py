@@ -21,13 +21,13 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-import reference_metrics  # noqa: E402
-from analysis_eval import score  # noqa: E402
-from conftest import CMU_TAKES, MOCAP_DIR  # noqa: E402
+import reference_metrics
+from analysis_eval import score
+from conftest import CMU_TAKES, MOCAP_DIR
 
-from usdfight.analysis.library import build_library  # noqa: E402
-from usdfight.motion.bvh import read_bvh  # noqa: E402
-from usdfight.synth import generate_take  # noqa: E402
+from usdfight.analysis.library import build_library
+from usdfight.motion.bvh import read_bvh
+from usdfight.synth import generate_take
 
 
 def sample_table(seeds: list[int]) -> None:

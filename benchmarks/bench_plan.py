@@ -87,7 +87,7 @@ def run(name, libraries, library, reaction_library, depths, seconds, samples, tr
         result = solve_bout(fighters, libraries, frames, FPS, seed=1, decision_log=log)
         cpu = time.process_time() - t0
         stats = result.stats
-        branching = stats["choices"] / max(stats["nodes"], 1)
+        branching = stats["branching"]
         ratios, speedups = replay(fighters, libraries, frames, log, depth, samples, tree_budget)
         ratio = f"{np.mean(ratios):.2f} (n={len(ratios)})" if ratios else "-"
         speed = f"{np.mean(speedups):.1f}x" if speedups else "-"

@@ -9,7 +9,6 @@ from __future__ import annotations
 import ast
 
 import pytest
-
 from conftest import REPO
 
 CORE = ("motion", "analysis", "plan", "physics", "crowd", "synth", "preview")

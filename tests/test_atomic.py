@@ -27,10 +27,9 @@ def digest(path) -> str:
 def test_failed_write_keeps_the_previous_file_and_leaves_no_temporary(tmp_path):
     target = tmp_path / "result.usda"
     atomic_write_text(target, "previous\n")
-    with pytest.raises(RuntimeError):
-        with atomic_path(target) as temp:
-            temp.write_text("half a fi")
-            raise RuntimeError("killed")
+    with pytest.raises(RuntimeError), atomic_path(target) as temp:
+        temp.write_text("half a fi")
+        raise RuntimeError("killed")
     assert target.read_text() == "previous\n"
     assert [p.name for p in tmp_path.iterdir()] == ["result.usda"]
 

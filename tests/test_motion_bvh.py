@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import mocap_take
+
 from usdfight.errors import MalformedBvh
 from usdfight.motion.bvh import read_bvh, write_bvh
 from usdfight.motion.rotations import quat_apply, quat_from_euler, quat_mul

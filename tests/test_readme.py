@@ -10,7 +10,7 @@ from conftest import REPO
 def _quick_start_commands() -> list[str]:
     text = (REPO / "README.md").read_text()
     section = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
-    blocks = re.findall(r"```(?:sh|bash)?\n(.*?)```", section, flags=re.S)
+    blocks = re.findall(r"```(?:sh|bash)?\n(.*?)```", section, flags=re.DOTALL)
     return [line.strip() for block in blocks for line in block.splitlines()
             if line.strip() and not line.strip().startswith("#")]
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from conftest import REPO
+
 from usdfight import cli
 from usdfight.preview.images import read_image
 

@@ -29,7 +29,7 @@ EXIT_INTERRUPTED = 130
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors become :class:`BadUsage` (exit 2, one line)."""
 
-    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+    def error(self, message: str) -> None:
         raise BadUsage(f"{self.prog}: {message} (see '{self.prog} --help')")
 
 

@@ -89,7 +89,7 @@ class Clip:
         """World joint rotations ``(F, J, 4)`` and positions ``(F, J, 3)`` in metres."""
         return fk(self.lrot, self.lpos, self.skeleton.parents)
 
-    def slice(self, start: int, stop: int) -> "Clip":
+    def slice(self, start: int, stop: int) -> Clip:
         """Frames ``start`` to ``stop - 1`` as a new clip sharing the skeleton."""
         return Clip(self.skeleton, self.lrot[start:stop].copy(), self.lpos[start:stop].copy(),
                     self.fps, self.name, dict(self.meta))

@@ -406,7 +406,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
             k = select(values, exp.candidates, style.temperature, rngs[c])
             choices[c] = int(exp.candidates[k])
             decisions += 1
-            for name in ("nodes", "leaves", "candidates", "pruned", "out_of_reach",
+            for name in ("nodes", "leaves", "candidates", "free_nodes", "pruned", "out_of_reach",
                          "idle_defense", "penetrating"):
                 setattr(totals, name, getattr(totals, name) + getattr(searcher.stats, name))
         for c in choosers:
@@ -450,6 +450,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         "nodes_per_decision": totals.nodes / max(decisions, 1),
         "leaves_per_decision": totals.leaves / max(decisions, 1),
         "choices": totals.candidates,
+        "branching": totals.candidates / max(totals.free_nodes, 1),
         "pruned": totals.pruned,
         "share_pruned": totals.pruned / max(totals.candidates, 1),
         "share_out_of_reach": totals.out_of_reach / max(totals.candidates, 1),

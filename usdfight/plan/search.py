@@ -160,6 +160,9 @@ class Stats:
     leaves: int = 0
     candidates: int = 0
     """Choices met at fully expanded free nodes (a probe tests one choice and is not counted)."""
+    free_nodes: int = 0
+    """Fully expanded free nodes (not forced, not probes): ``candidates / free_nodes`` is the
+    mean unpruned branching factor."""
     pruned: int = 0
     out_of_reach: int = 0
     idle_defense: int = 0
@@ -375,6 +378,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         if stats is not None:
             stats.penetrating += int(close.sum())
             stats.candidates += m
+            stats.free_nodes += 1
         if keep.any() and not keep.all():
             if stats is not None:
                 stats.pruned += int(m - keep.sum())
@@ -612,7 +616,7 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur
         # nearest remaining sample, less the threshold, cannot come close: skip its test.
         wx, wz = _hips_world(otab, avatar)
         now = (min(t, avatar.end) - avatar.start) / otab.duration[avatar.action]
-        first = int(math.floor(min(max(now, 0.0), 1.0) * (K - 1)))
+        first = math.floor(min(max(now, 0.0), 1.0) * (K - 1))
         nearest = float(np.hypot(wx[first:] - x0, wz[first:] - z0).min())
         near = np.flatnonzero(extent[cand] > nearest - PENETRATION)
         if not len(near):
