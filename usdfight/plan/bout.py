@@ -11,6 +11,8 @@ library clips (:mod:`usdfight.plan.synthesis`).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import logging
 import math
 import zlib
@@ -99,6 +101,25 @@ def _counters(attacker: ActionTable, defender: ActionTable,
     matrix = counter_matrix(attacker, defender, libraries)
     _remember(_COUNTER_CACHE, key, (attacker, defender, libraries.get(home), matrix))
     return matrix
+
+
+@contextlib.contextmanager
+def _without_cyclic_gc():
+    """Pause Python's cyclic garbage collector around one search.
+
+    A search allocates hundreds of thousands of short-lived states that reference counting
+    frees (they form no cycles); the collector would otherwise walk the whole heap again and
+    again (a quarter of the CPU of a depth-4 bout once large libraries and earlier results
+    are in memory, ``benchmarks/bench_plan.py``).
+    """
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def _validate(fighters: list[Fighter], libraries: dict[str, MotionLibrary], frame_count: int,
@@ -397,8 +418,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
             searcher = Searcher(ctx, root=c)
             style = fighters[c].style
             root_state = State(state.avatars, tuple(() for _ in fighters), state.caught)
-            exp, values = searcher.root_values(root_state, style.depth,
-                                               exact=style.temperature > 0)
+            with _without_cyclic_gc():
+                exp, values = searcher.root_values(root_state, style.depth,
+                                                   exact=style.temperature > 0)
             if budget_nodes is not None and searcher.stats.nodes > budget_nodes:
                 raise SearchTooLarge(f"{paths[c]}: one decision expanded {searcher.stats.nodes} "
                                      f"nodes, over the budget of {budget_nodes}; lower the "
