@@ -230,8 +230,7 @@ class CounterTable:
         largest of theirs: the planner's summary of a pair (``usdfight.plan.features``).
         """
         for (attack, defense), rows in sorted(self._rows.items()):
-            yield (attack, defense, (float(rows[:, 0].min()), float(rows[:, 1].max())),
-                   float(rows[:, 2].max()))
+            yield attack, defense, self.window(attack, defense), float(rows[:, 2].max())
 
     def __len__(self) -> int:
         return len(self._rows)

@@ -217,12 +217,6 @@ def _samples(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray
     return samples
 
 
-def _hips_world(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
-    """World hips ``(K,)`` x and z of ``avatar``'s current action at its sampled instants."""
-    px, pz, _ = _samples(table, avatar)
-    return px, pz
-
-
 def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.ndarray]:
     """World hips and head ``(..., 3)`` of ``avatar`` at ``time`` (seconds)."""
     k = np.rint(_fraction(table, avatar, time) * (K - 1)).astype(int)
@@ -614,7 +608,7 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur
         otab = ctx.tables[other]
         # A candidate whose hips never get farther from the launch point than the opponent's
         # nearest remaining sample, less the threshold, cannot come close: skip its test.
-        wx, wz = _hips_world(otab, avatar)
+        wx, wz, _ = _samples(otab, avatar)
         now = (min(t, avatar.end) - avatar.start) / otab.duration[avatar.action]
         first = math.floor(min(max(now, 0.0), 1.0) * (K - 1))
         nearest = float(np.hypot(wx[first:] - x0, wz[first:] - z0).min())
