@@ -262,3 +262,44 @@ def test_an_attack_out_of_reach_that_steps_in_is_kept(context):
     kept = expand(ctx, far, 0, 0).candidates
     assert straight in kept and hook not in kept
     assert straight not in expand(context, far, 0, 0).candidates
+
+
+def _compiled_stages():
+    """The numba-compiled stages of :mod:`usdfight.plan.kernels` (their Python originals)."""
+    from usdfight.plan import kernels
+    return {name: getattr(kernels, name) for name in dir(kernels)
+            if hasattr(getattr(kernels, name), "py_func")}
+
+
+def test_compiled_expansion_equals_the_same_code_run_as_python(context, monkeypatch):
+    """Compiled arithmetic must not move a last bit: a flipped tie would change the fight."""
+    from usdfight.plan import kernels
+    if not kernels.HAVE_NUMBA:
+        pytest.skip("numba is not installed: the kernels already run as Python")
+    rng = np.random.default_rng(11)
+    states = [random_state(context, rng) for _ in range(200)]
+    compiled = [(s, expand(context, s, next_chooser(context, s, 0), 0)) for s in states]
+    with monkeypatch.context() as patch:
+        for name, function in _compiled_stages().items():
+            patch.setattr(kernels, name, function.py_func)
+        for state, fast in compiled:
+            slow = expand(context, state, fast.chooser, 0)
+            for field in dataclasses.fields(fast):
+                a, b = getattr(fast, field.name), getattr(slow, field.name)
+                if field.name == "incoming":
+                    assert len(a) == len(b)
+                    for entry_a, entry_b in zip(a, b):
+                        for x, y in zip(entry_a, entry_b):
+                            assert np.array_equal(x, y)
+                else:
+                    assert np.array_equal(a, b), field.name
+
+
+def test_wrap_matches_numpy_angle_wrapping_bit_for_bit():
+    from usdfight.motion.rotations import wrap_angle
+    from usdfight.plan import kernels
+    angles = np.concatenate([np.random.default_rng(3).uniform(-20.0, 20.0, 5000),
+                             np.pi * np.arange(-6, 7), [0.0, -0.0]])
+    wrapped = np.array([kernels.wrap(float(a)) for a in angles])
+    assert np.array_equal(wrapped, wrap_angle(angles))
+    assert np.array_equal(np.signbit(wrapped), np.signbit(wrap_angle(angles)))

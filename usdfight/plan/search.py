@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usdfight.motion.rotations import wrap_angle
+from usdfight.plan import kernels
 from usdfight.plan.features import DODGE_LABELS, KIND_CODES, ActionTable, CounterMatrix
-from usdfight.plan.objective import damage_weights, location_cost
+from usdfight.plan.objective import damage_weights
 from usdfight.records import Style
 
 BODY_RADIUS = 0.25
@@ -75,7 +75,14 @@ REPETITION_WINDOW = 10.0
 """Seconds over which repeated uses of an action count against it (control term)."""
 TIME_EPS = 1e-6
 """Two instants closer than this are simultaneous, seconds."""
-K = 9
+K = kernels.SAMPLES
+
+_SAMPLES_AFTER_LAUNCH = np.arange(1, K)
+_CHASE_SAMPLES = np.array([K // 2, K - 1])
+_NO_POINT = np.zeros(0)
+_NO_USES = np.zeros(0, dtype=np.int64)
+_NO_MATRIX = np.zeros((1, 1))
+_NO_WINDOW = np.zeros((1, 1, 2))
 
 ATTACK = KIND_CODES["attack"]
 DEFENSE = KIND_CODES["defense"]
@@ -191,7 +198,7 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
                 avatar.heading + table.turn[a] * frac)
     frac = _fraction(table, avatar, time)
     k = np.rint(frac * (K - 1)).astype(int)
-    px, pz, _ = _samples(table, avatar)
+    px, pz, _, _ = _samples(table, avatar)
     return px[k], pz[k], avatar.heading + table.turn[a] * frac
 
 
@@ -201,8 +208,9 @@ def _fraction(table: ActionTable, avatar: Avatar, time: np.ndarray) -> np.ndarra
     return np.minimum(np.maximum((t - avatar.start) / table.duration[avatar.action], 0.0), 1.0)
 
 
-def _samples(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World hips x and z ``(K,)`` and hips-and-head ``(K, 2, 3)`` of ``avatar``'s action.
+def _samples(table: ActionTable, avatar: Avatar) -> tuple:
+    """World hips x and z ``(K,)``, hips-and-head ``(K, 2, 3)`` and hips ``(2, K)`` of
+    ``avatar``'s action.
 
     At its sampled instants; computed once per avatar (an avatar state is immutable and
     shared by every node below the edge that made it) and kept on the object.
@@ -211,8 +219,9 @@ def _samples(table: ActionTable, avatar: Avatar) -> tuple[np.ndarray, np.ndarray
     if memo is not None and memo[0] is table:
         return memo[1]
     a = avatar.action
-    dx, dz = _yaw_apply(avatar.heading, table.hips_path[a, :, 0], table.hips_path[a, :, 1])
-    samples = (avatar.x + dx, avatar.z + dz, _to_world(avatar, table.torso[a]))
+    hips, world = kernels.avatar_samples(table.hips_path[a], table.torso[a], avatar.x, avatar.z,
+                                         avatar.heading)
+    samples = (hips[0], hips[1], world, hips)
     object.__setattr__(avatar, "_samples", (table, samples))
     return samples
 
@@ -284,7 +293,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
 
     Given ``candidates`` are played as forced (unpruned) edges, unless ``probe``: then they
     are tested by the pruning rules as choices of a free node, and ``None`` is returned when
-    any is flagged or the test depends on the other choices (an attack out of reach).
+    any is flagged or the test depends on the other choices (an attack out of reach). The
+    per-candidate loops are the compiled stages of :mod:`usdfight.plan.kernels`.
     """
     me = state.avatars[chooser]
     table = ctx.tables[chooser]
@@ -296,8 +306,6 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     if candidates is None:
         candidates = np.array([me.forced]) if me.forced >= 0 else table.successors[me.action]
     cand = candidates
-    dur = table.duration[cand]
-    t_end = t + dur
     # Opponent: nearest enemy now.
     enemies = ctx.opponents[chooser]
     target = enemies[0]
@@ -310,23 +318,13 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 best, target = d, e
     opp = state.avatars[target]
     opp_table = ctx.tables[target]
-    # Location at the action's end (costs), control.
-    kind = table.kind[cand]
-    # Aim: an attack is turned about the launch point (at most AIM_MAX) so that its effector's
-    # bearing points at the opponent where it will be at the hit time; synthesis plays it so.
-    aim = np.zeros(len(cand))
-    striking = (kind == ATTACK) & (not ctx.chase)
-    if striking.any():
-        idx = np.flatnonzero(striking)
-        hit_at = t + table.hit_time[cand[idx]]
-        px, pz, _ = position_at(opp_table, opp, hit_at)
-        eff = table.effector_at_hit[cand[idx]]
-        wanted = np.arctan2(px - x0, pz - z0) - (h0 + np.arctan2(eff[:, 0], eff[:, 2]))
-        aim[idx] = np.minimum(np.maximum(wrap_angle(wanted), -AIM_MAX), AIM_MAX)
-    hc = h0 + aim
-    dx, dz = _yaw_apply(hc, table.delta[cand, 0], table.delta[cand, 1])
-    ex, ez = x0 + dx, z0 + dz
-    ox, oz, _ = position_at(opp_table, opp, t_end)
+    _, _, opp_torso, opp_hips = _samples(opp_table, opp)
+    opp_duration = float(opp_table.duration[opp.action])
+    # Aim, end points and where the opponent will be (see kernels.launch).
+    geo, striking = kernels.launch(
+        cand, table.kind, table.hit_time, table.effector_at_hit, table.delta, table.duration,
+        t, x0, z0, h0, not ctx.chase, opp_hips, opp_torso, opp.start, opp.end, opp_duration,
+        AIM_MAX)
     # Pruning of implausible choices (never of forced edges), unless nothing is left; done
     # first so the objective and the hit tests are computed for the kept choices only.
     m = len(cand)
@@ -334,126 +332,78 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         keep = np.ones(m, dtype=bool)
         if not ctx.chase:
             # Out of reach: at its hit time the effector would miss the opponent's body (where
-            # its known motion, or its last pose, puts it) by more than the slack.
-            if striking.any():
-                fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, hc[idx])
-                hips, head = torso_at(opp_table, opp, hit_at)
-                gap = segment_distance(fist, hips, head) - BODY_RADIUS
-                far = idx[gap > REACH_SLACK]
-                # A step-in: an attack that ends closer to the opponent by APPROACH is a way
-                # to close the distance (in a real take most forward moves are attacks).
-                closing = np.hypot(ox - x0, oz - z0) - np.hypot(ox - ex, oz - ez) >= APPROACH
-                far = far[~closing[far]]
-                if probe and len(far):
-                    return None
-                if len(far) and not _leaves_node(table, me.action, np.delete(cand, far)):
-                    # Nothing else leaves this pose node (a sparse graph of a real take):
-                    # the attacks that do are the way on, swung as plain moves.
-                    far = far[table.end_node[cand[far]] == table.end_node[me.action]]
-                keep[far] = False
-                if stats is not None:
-                    stats.out_of_reach += len(far)
-            defending = kind == DEFENSE
-            if defending.any():
-                idle = defending.copy()
-                idle[defending] = ~_attack_coming(ctx, state, chooser, cand[defending], x0, z0, t)
+            # its known motion, or its last pose, puts it) by more than the slack, unless it
+            # is a step-in (in a real take most forward moves are attacks), or nothing else
+            # leaves this pose node (a sparse graph of a real take): the attacks that do
+            # are the way on, swung as plain moves.
+            flagged, count = kernels.out_of_reach(
+                cand, table.end_node, int(table.end_node[me.action]), x0, z0, geo, striking,
+                BODY_RADIUS, REACH_SLACK, APPROACH, keep)
+            if probe and flagged:
+                return None
+            if stats is not None:
+                stats.out_of_reach += count
+            idle = _idle_defenses(ctx, state, chooser, cand, x0, z0, t)
+            if idle is not None:
                 keep &= ~idle
                 if stats is not None:
-                    stats.idle_defense += int(idle.sum())
+                    stats.idle_defense += int(np.count_nonzero(idle))
         # Penetration is tested on the choices the other rules keep: a choice they prune is
         # gone whatever its bodies do, and when they prune all, all come back untested.
-        tested = np.flatnonzero(keep)
-        close = np.zeros(m, dtype=bool)
-        close[tested] = _penetrating(ctx, state, chooser, cand[tested], dur[tested], x0, z0,
-                                     hc[tested])
+        close = _penetrating(ctx, state, chooser, cand, keep, geo, x0, z0)
         keep &= ~close
-        if probe and not keep.all():
+        kept = int(np.count_nonzero(keep))
+        if probe and kept < m:
             return None
         if stats is not None:
-            stats.penetrating += int(close.sum())
+            stats.penetrating += int(np.count_nonzero(close))
             stats.candidates += m
             stats.free_nodes += 1
-        if keep.any() and not keep.all():
+        if 0 < kept < m:
             if stats is not None:
-                stats.pruned += int(m - keep.sum())
+                stats.pruned += m - kept
             sel = np.flatnonzero(keep)
-            cand, kind, aim, hc, dur, t_end = cand[sel], kind[sel], aim[sel], hc[sel], dur[sel], \
-                t_end[sel]
-            ex, ez, ox, oz, striking = ex[sel], ez[sel], ox[sel], oz[sel], striking[sel]
-            m = len(cand)
-    facing = hc + table.head_end[cand]
-    heading_end = hc + table.turn[cand]
-    checkpoint = None
+            cand, geo, striking = cand[sel], geo[:, sel], striking[sel]
+            m = kept
     points = ctx.checkpoints[chooser]
+    checkpoint = _NO_POINT
     if points is not None and me.checkpoint < len(points):
-        checkpoint = points[me.checkpoint]
-    cost = location_cost(style, ex - ox, ez - oz, facing, heading_end, ex, ez, checkpoint)
-    uses = ctx.root_uses[chooser][cand].astype(float)
-    if state.uses[chooser]:
-        extra = np.array(state.uses[chooser])
-        uses = uses + (cand[:, None] == extra[None, :]).sum(axis=1)
-    j_me = -cost - style.w_dur * dur - style.w_rep * uses
+        checkpoint = np.asarray(points[me.checkpoint], dtype=float)
     sign = 1.0 if ctx.teams[chooser] == ctx.teams[root] else -1.0
-    value = sign * j_me
-    end = t_end.copy()
+    extra = np.array(state.uses[chooser], dtype=np.int64) if state.uses[chooser] else _NO_USES
+    value = kernels.objective(
+        cand, geo, table.head_end, table.turn, float(style.w_theta), float(style.w_r),
+        float(style.r_d), float(style.w_orient), float(style.theta_d), float(style.w_l),
+        checkpoint, ctx.root_uses[chooser], extra, float(style.w_dur), float(style.w_rep), sign)
+    aim, hc, dur = geo[kernels.AIM], geo[kernels.HEADING], geo[kernels.DURATION]
+    end = t + dur
     # (i) the chooser's attacks against the target's known action.
-    own_hit = np.where(striking, t + table.hit_time[cand], math.inf)
-    own_resolved = own_hit < opp.end - TIME_EPS
-    own_lands = np.zeros(m, dtype=bool)
-    own_damage = np.zeros(m)
-    own_effect = np.zeros(m)
     counters = ctx.counters.get((chooser, target))
-    if own_resolved.any() and not state.caught:
-        idx = np.flatnonzero(own_resolved)
-        fist = _world_from(table.effector_at_hit[cand[idx]], x0, z0, hc[idx])
-        hips, head = torso_at(opp_table, opp, own_hit[idx])
-        touches = (segment_distance(fist, hips, head) <= BODY_RADIUS) & (not opp.reacting)
-        effect = np.zeros(len(idx))
-        if opp_table.kind[opp.action] == DEFENSE and counters is not None:
-            offset = opp.start - t
-            eff = counters.effectiveness[cand[idx], opp.action]
-            lo = counters.window[cand[idx], opp.action, 0]
-            hi = counters.window[cand[idx], opp.action, 1]
-            effect = np.where((offset >= lo) & (offset <= hi), eff, 0.0)
-        own_effect[idx] = np.where(touches, effect, 0.0)
-        damage = table.impact_speed[cand[idx]] * (1.0 - effect)
-        own_lands[idx] = touches & (damage > 1e-9)
-        own_damage[idx] = np.where(touches, damage, 0.0)
+    countered = opp_table.kind[opp.action] == DEFENSE and counters is not None
+    matrix_e, matrix_w = (counters.effectiveness, counters.window) if counters is not None \
+        else (_NO_MATRIX, _NO_WINDOW)
+    own, own_flags = kernels.own_hits(
+        cand, geo, striking, t, x0, z0, table.hit_time, table.effector_at_hit, table.impact_speed,
+        opp_torso, opp.start, opp.end, opp_duration, opp.reacting, not state.caught, matrix_e,
+        matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS)
+    own_hit, own_damage, own_effect = own
+    own_resolved, own_lands = own_flags
     # (ii) enemies' pending attacks against the chooser's candidates.
     incoming = []
     for e in ctx.opponents[chooser]:
         other = state.avatars[e]
         if other.target != chooser or not (t - TIME_EPS <= other.hit < math.inf):
             continue
-        hit_t = other.hit
-        resolved = hit_t < t_end - TIME_EPS
-        lands = np.zeros(m, dtype=bool)
-        damage = np.zeros(m)
-        effect = np.zeros(m)
-        if resolved.any() and not state.caught:
-            idx = np.flatnonzero(resolved)
-            otab = ctx.tables[e]
-            fist = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
-            frac = np.minimum(np.maximum((hit_t - t) / dur[idx], 0.0), 1.0)
-            k = np.rint(frac * (K - 1)).astype(int)
-            seg = table.torso[cand[idx], k]
-            hips = _world_from(seg[:, 0], x0, z0, hc[idx])
-            head = _world_from(seg[:, 1], x0, z0, hc[idx])
-            touches = (segment_distance(fist[None, :], hips, head) <= BODY_RADIUS) & (
-                me.forced < 0)
-            matrix = ctx.counters.get((e, chooser))
-            eff = np.zeros(len(idx))
-            if matrix is not None:
-                offset = t - other.start
-                e_row = matrix.effectiveness[other.action, cand[idx]]
-                lo = matrix.window[other.action, cand[idx], 0]
-                hi = matrix.window[other.action, cand[idx], 1]
-                eff = np.where((offset >= lo) & (offset <= hi), e_row, 0.0)
-            dmg = otab.impact_speed[other.action] * (1.0 - eff)
-            effect[idx] = np.where(touches, eff, 0.0)
-            lands[idx] = touches & (dmg > 1e-9)
-            damage[idx] = np.where(touches, dmg, 0.0)
-        incoming.append([e, hit_t, resolved, lands, damage, effect])
+        otab = ctx.tables[e]
+        fist = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
+        matrix = ctx.counters.get((e, chooser))
+        matrix_e, matrix_w = (matrix.effectiveness, matrix.window) if matrix is not None \
+            else (_NO_MATRIX, _NO_WINDOW)
+        (damage, effect), (resolved, lands) = kernels.incoming_hit(
+            cand, geo, t, x0, z0, table.torso, fist, other.hit, not state.caught, me.forced < 0,
+            matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
+            float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS)
+        incoming.append([e, other.hit, resolved, lands, damage, effect])
     # Who interrupts whom: the earlier landing hit cancels the later (ties: both land).
     for entry in incoming:
         e, hit_t, _, lands, damage, _ = entry
@@ -492,26 +442,30 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                      catch_time=catch_time, aim=aim)
 
 
-def _attack_coming(ctx: Context, state: State, chooser: int, cand: np.ndarray, x: float,
-                   z: float, t: float) -> np.ndarray:
-    """``(m,)`` whether each candidate of ``chooser`` at time ``t`` faces an attack it may meet.
+def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x: float,
+                   z: float, t: float) -> np.ndarray | None:
+    """``(m,)`` the defending candidates of ``chooser`` at time ``t`` that face no attack.
 
-    The paper's rule prunes a defense when the opponent "is neither attacking nor showing any
-    sign of attack". An opponent attacks when its launched attack is aimed at the chooser
-    and has not hit yet (every candidate may answer it). It shows a sign of attack when it
-    is in reach (hips closer than its longest attack's reach plus :data:`BODY_RADIUS`), its
-    next choice is free (not a forced reaction), and one of the attacks it may launch then
-    is countered by the candidate launched now: the offset ``t - opponent's end`` (defense
-    launch minus attack launch, seconds, the counter matrix convention) falls inside the
-    pair's window. Without that second clause no defense could ever counter an attack whose
-    hit comes before the defense's protect interval starts (most punches), since a defense
-    launched after the attack always comes too late for them.
+    ``None`` when no candidate defends. The paper's rule prunes a defense when the opponent
+    "is neither attacking nor showing any sign of attack". An opponent attacks when its
+    launched attack is aimed at the chooser and has not hit yet (every candidate may answer
+    it). It shows a sign of attack when it is in reach (hips closer than its longest
+    attack's reach plus :data:`BODY_RADIUS`), its next choice is free (not a forced
+    reaction), and one of the attacks it may launch then is countered by the candidate
+    launched now: the offset ``t - opponent's end`` (defense launch minus attack launch,
+    seconds, the counter matrix convention) falls inside the pair's window. Without that
+    second clause no defense could ever counter an attack whose hit comes before the
+    defense's protect interval starts (most punches), since a defense launched after the
+    attack always comes too late for them.
     """
+    defending = ctx.tables[chooser].kind[cand] == DEFENSE
+    if not defending.any():
+        return None
     coming = np.zeros(len(cand), dtype=bool)
     for e in ctx.opponents[chooser]:
         other = state.avatars[e]
         if other.target == chooser and t - TIME_EPS <= other.hit < math.inf:
-            return np.ones(len(cand), dtype=bool)
+            return np.zeros(len(cand), dtype=bool)
         matrix = ctx.counters.get((e, chooser))
         if matrix is None or other.forced >= 0:
             continue
@@ -522,9 +476,8 @@ def _attack_coming(ctx: Context, state: State, chooser: int, cand: np.ndarray, x
         ex, ez, _ = position_at(ctx.tables[e], other, other.end)
         if math.hypot(float(ex) - x, float(ez) - z) > reach:
             continue
-        offset = t - other.end
-        coming |= ((lo[cand] <= offset) & (offset <= hi[cand])).any(axis=1)
-    return coming
+        kernels.counter_windows(cand, defending, lo, hi, t - other.end, coming)
+    return defending & ~coming
 
 
 def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMatrix,
@@ -572,21 +525,10 @@ def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMat
     return signs
 
 
-def _leaves_node(table: ActionTable, current: int, kept: np.ndarray) -> bool:
-    """Whether some ``kept`` action moves the fighter off the pose node ``current`` ends in.
-
-    Actions without graph nodes (``-1``) count as leaving it.
-    """
-    node = table.end_node[current]
-    if node < 0:
-        return True
-    ends = table.end_node[kept]
-    return bool(((ends != node) | (ends < 0)).any())
-
-
-def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur: np.ndarray,
-                 x0: float, z0: float, hc: np.ndarray) -> np.ndarray:
-    """``(m,)`` whether a candidate's hips come within :data:`PENETRATION` of an opponent's.
+def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, tested: np.ndarray,
+                 geo: np.ndarray, x0: float, z0: float) -> np.ndarray:
+    """``(m,)`` whether a ``tested`` candidate's hips come within :data:`PENETRATION` of an
+    opponent's.
 
     Tested at every sampled instant of the candidate after its launch against every
     opponent where its known motion puts it (its last pose once its action ends), so a pair
@@ -600,26 +542,18 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, dur
         ctx.extents[chooser] = extent
     # A chase tests the middle and the end only: a chaser's catching run passes close to the
     # runaway by design, and testing every instant makes two chasers slower than one.
-    samples = np.array([K // 2, K - 1]) if ctx.chase else np.arange(1, K)
+    samples = _CHASE_SAMPLES if ctx.chase else _SAMPLES_AFTER_LAUNCH
     t = state.avatars[chooser].end
     close = np.zeros(len(cand), dtype=bool)
     for other in ctx.opponents[chooser]:
         avatar = state.avatars[other]
         otab = ctx.tables[other]
-        # A candidate whose hips never get farther from the launch point than the opponent's
-        # nearest remaining sample, less the threshold, cannot come close: skip its test.
-        wx, wz, _ = _samples(otab, avatar)
+        hips = _samples(otab, avatar)[3]
         now = (min(t, avatar.end) - avatar.start) / otab.duration[avatar.action]
         first = math.floor(min(max(now, 0.0), 1.0) * (K - 1))
-        nearest = float(np.hypot(wx[first:] - x0, wz[first:] - z0).min())
-        near = np.flatnonzero(extent[cand] > nearest - PENETRATION)
-        if not len(near):
-            continue
-        times = t + dur[near, None] * (samples / (K - 1))[None, :]
-        bx, bz = _yaw_apply(hc[near, None], table.hips_path[cand[near]][:, samples, 0],
-                            table.hips_path[cand[near]][:, samples, 1])
-        px, pz, _ = position_at(otab, avatar, times)
-        close[near] |= (np.hypot(x0 + bx - px, z0 + bz - pz) < PENETRATION).any(axis=1)
+        kernels.penetrating(cand, tested, table.hips_path, extent, geo, t, x0, z0, samples, hips,
+                            first, avatar.start, avatar.end, float(otab.duration[avatar.action]),
+                            PENETRATION, close)
     return close
 
 
