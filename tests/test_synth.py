@@ -313,3 +313,17 @@ def test_film_frame_rates_keep_boundaries_in_double_support_and_feet_fixed(fps):
         position = gpos[:, clip.skeleton.index(toe)]
         for first, stop in _runs(contacts[:, foot]):
             assert np.linalg.norm(position[first:stop] - position[first], axis=-1).max() < 0.01
+
+
+def test_a_given_boxer_style_replaces_the_named_one_and_keeps_its_random_stream():
+    import dataclasses
+
+    from usdfight.synth.boxing import STYLES
+
+    plain, plain_segments = generate_take("tired", 4, 2, fps=30)
+    same, same_segments = generate_take("tired", 4, 2, fps=30, style=STYLES["tired"])
+    assert np.array_equal(plain.lrot, same.lrot)
+    assert plain_segments == same_segments
+    faster = dataclasses.replace(STYLES["tired"], speed=1.0, hold=STYLES["energetic"].hold)
+    _, quick_segments = generate_take("tired", 4, 2, fps=30, style=faster)
+    assert len(quick_segments) > len(plain_segments)

@@ -645,9 +645,13 @@ def _step_toward_home(scheduled: list[tuple[float, Act]], rng: np.random.Generat
     return options[int(np.argmax(scores))]
 
 
-def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generator) -> tuple[Performance, list[dict]]:
-    """Author a boxing take: the per-frame targets and the label segments (frames)."""
-    style = STYLES[style_name]
+def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generator,
+            style: BoxerStyle | None = None) -> tuple[Performance, list[dict]]:
+    """Author a boxing take: the per-frame targets and the label segments (frames).
+
+    ``style`` (when given) is used instead of ``STYLES[style_name]``.
+    """
+    style = style if style is not None else STYLES[style_name]
     author = _Author(style, rng)
     frames = max(2, round(seconds * fps))
     times = np.arange(frames) / fps

@@ -59,8 +59,8 @@ def _keep_legs_bent(performance: Performance, fps: float) -> None:
     performance.hands[:, :, 1] -= drop[:, None]
 
 
-def generate_take(performer: str, seconds: float, seed: int,
-                  fps: float = 60.0) -> tuple[Clip, list[dict]]:
+def generate_take(performer: str, seconds: float, seed: int, fps: float = 60.0,
+                  style: boxing.BoxerStyle | None = None) -> tuple[Clip, list[dict]]:
     """A seeded sample take: the clip (metres, Y up) and its label segments (frames inclusive).
 
     Each segment is ``{"start", "end", "kind", "label", "height", "direction", "effector",
@@ -69,6 +69,10 @@ def generate_take(performer: str, seconds: float, seed: int,
     runs excepted: they are cut at the centre of each support phase, as a run has no double
     support). The clip's
     ``meta["contacts"]`` is the ``(F, 2)`` bool schedule of planted left and right feet.
+
+    ``style`` replaces a boxing performer's :data:`usdfight.synth.boxing.STYLES` entry (for
+    experiments such as ``benchmarks/bench_tired.py``); the random stream stays the named
+    performer's.
     """
     if performer not in PERFORMERS:
         raise BadUsage(f"unknown performer '{performer}'; choose one of {', '.join(PERFORMERS)}")
@@ -78,7 +82,7 @@ def generate_take(performer: str, seconds: float, seed: int,
     if performer == "runner":
         performance, segments = running.perform(seconds, fps, rng)
     else:
-        performance, segments = boxing.perform(performer, seconds, fps, rng)
+        performance, segments = boxing.perform(performer, seconds, fps, rng, style=style)
     _keep_legs_bent(performance, fps)
     clip = solve_clip(sample_skeleton(), performance, fps, name=f"{performer}_{seed}")
     clip.meta.update({"performer": performer, "seed": int(seed),
