@@ -1,7 +1,8 @@
 """Planner benchmark: search cost and quality for depths 2 to 5 (paper sections 5 and 7).
 
 Prints, per library and depth, for a pair of general boxers at temperature 0:
-CPU seconds per second of animation, nodes and leaves per decision, the share of choices
+CPU seconds per second of animation (the one-time action table, counter matrices and
+kernel loading are timed apart), nodes and leaves per decision, the share of choices
 pruned, and, on a sample of the bout's own decisions replayed, leaves against the exact
 critical tree of that same search tree (Knuth-Moore minimal tree from the true values) and
 alpha-beta's CPU speed-up over plain min-max. Libraries: a paper-sized one built from a
@@ -75,9 +76,16 @@ def run(name, libraries, library, reaction_library, depths, seconds, samples, tr
     """Print one table for one library."""
     lib = libraries[library]
     frames = int(seconds * FPS) + 1
+    # Once per library, not per animation second: the action table and counter matrices
+    # (cached between bouts) and loading the compiled search kernels; timed apart so the
+    # table's figures are the search's own cost whichever depth comes first.
+    t0 = time.process_time()
+    solve_bout(pair(library, 1, reaction_library), libraries, 2, FPS, seed=1)
+    setup = time.process_time() - t0
     print(f"\n{name}: {len(lib.actions)} actions, {len(lib.nodes)} pose nodes, "
           f"{len(lib.counters)} counter rows; {seconds:.0f} s bouts at {FPS:.0f} fps, "
-          f"beam {DEFAULT_BEAM}")
+          f"beam {DEFAULT_BEAM}; action table, counter matrices and kernels ready in "
+          f"{setup:.1f} CPU s (once, not in the table)")
     print(f"{'depth':>5} {'cpu s/s':>8} {'decisions':>9} {'nodes/dec':>10} {'leaves/dec':>11} "
           f"{'branching':>9} {'pruned':>7} {'leaves/critical':>16} {'ab speed-up':>12}")
     for depth in depths:

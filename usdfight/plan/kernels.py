@@ -31,6 +31,8 @@ SAMPLES = 9
 """Sampled instants per action (``usdfight.plan.search.K``)."""
 ATTACK_KIND = 0
 """Kind code of an attack (``usdfight.plan.features.KIND_CODES``)."""
+DEFENSE_KIND = 1
+"""Kind code of a defense."""
 
 # Rows of the ``(8, m)`` candidate geometry returned by :func:`launch` (one array, not eight:
 # handing an array back to Python costs about a microsecond, as much as the whole loop).
@@ -82,14 +84,14 @@ def avatar_samples(hips_path, torso, x, z, heading):
 
 
 @njit(cache=True)
-def launch(cand, kind, hit_time, effector, delta, duration, t, x0, z0, h0, striking_allowed,
-           opp_hips, opp_torso, opp_start, opp_end, opp_duration, aim_max):
+def launch(cand, kind, hit_time, effector, bearing, delta, duration, t, x0, z0, h0,
+           striking_allowed, opp_hips, opp_torso, opp_start, opp_end, opp_duration, aim_max):
     """Aim, heading, end point and the opponent's position at each candidate's end.
 
     ``opp_hips`` ``(2, K)`` and ``opp_torso`` ``(K, 2, 3)`` are the opponent's sampled world
     hips and hips-and-head (:func:`avatar_samples`). An attack is turned about the launch
-    point (at most ``aim_max``) so its effector's bearing points at the opponent at the hit
-    time. Returns the ``(8, m)`` geometry (rows :data:`AIM` to :data:`REACH_GAP`: aim and
+    point (at most ``aim_max``) so its effector's ``bearing`` (``atan2`` of its body-frame
+    x and z at impact) points at the opponent at the hit time. Returns the ``(8, m)`` geometry (rows :data:`AIM` to :data:`REACH_GAP`: aim and
     launch heading, radians; end point and the opponent there, metres; duration, seconds;
     distance from the effector at the hit time to the opponent's body axis, ``inf`` when
     the candidate does not strike, metres) and ``(m,)`` whether each candidate strikes.
@@ -97,6 +99,8 @@ def launch(cand, kind, hit_time, effector, delta, duration, t, x0, z0, h0, strik
     m = len(cand)
     geo = np.empty((8, m))
     striking = np.zeros(m, dtype=np.bool_)
+    plain = h0 + 0.0
+    plain_cos, plain_sin = math.cos(plain), math.sin(plain)
     for i in range(m):
         a = cand[i]
         geo[DURATION, i] = duration[a]
@@ -105,8 +109,7 @@ def launch(cand, kind, hit_time, effector, delta, duration, t, x0, z0, h0, strik
         if striking_allowed and kind[a] == ATTACK_KIND:
             striking[i] = True
             k = _sample_index(t + hit_time[a], opp_start, opp_end, opp_duration)
-            wanted = math.atan2(opp_hips[0, k] - x0, opp_hips[1, k] - z0) - (
-                h0 + math.atan2(effector[a, 0], effector[a, 2]))
+            wanted = math.atan2(opp_hips[0, k] - x0, opp_hips[1, k] - z0) - (h0 + bearing[a])
             geo[AIM, i] = min(max(wrap(wanted), -aim_max), aim_max)
             heading = h0 + geo[AIM, i]
             cos, sin = math.cos(heading), math.sin(heading)
@@ -116,8 +119,7 @@ def launch(cand, kind, hit_time, effector, delta, duration, t, x0, z0, h0, strik
                 fx, effector[a, 1], fz, opp_torso[k, 0, 0], opp_torso[k, 0, 1],
                 opp_torso[k, 0, 2], opp_torso[k, 1, 0], opp_torso[k, 1, 1], opp_torso[k, 1, 2])
         else:
-            heading = h0 + 0.0
-            cos, sin = math.cos(heading), math.sin(heading)
+            heading, cos, sin = plain, plain_cos, plain_sin
         geo[HEADING, i] = heading
         geo[END_X, i] = x0 + (delta[a, 0] * cos + delta[a, 1] * sin)
         geo[END_Z, i] = z0 + (-delta[a, 0] * sin + delta[a, 1] * cos)
@@ -170,19 +172,43 @@ def out_of_reach(cand, end_node, current_node, x0, z0, geo, striking, body_radiu
 
 
 @njit(cache=True)
-def counter_windows(cand, defending, lo, hi, offset, coming):
-    """Mark in ``coming`` the defending candidates whose launch ``offset`` is in a window.
+def defenses(cand, kind):
+    """``(m,)`` which candidates are defenses, and how many."""
+    m = len(cand)
+    defending = np.zeros(m, dtype=np.bool_)
+    count = 0
+    for i in range(m):
+        if kind[cand[i]] == DEFENSE_KIND:
+            defending[i] = True
+            count += 1
+    return defending, count
 
-    ``lo, hi`` ``(n_defender, k)`` are per defender action the windows (seconds) in which it
-    counters an attack the opponent may launch; ``coming`` is updated in place.
+
+@njit(cache=True)
+def clear_countering(cand, idle, lo, hi, offset):
+    """Clear in ``idle`` the defenses whose launch ``offset`` (seconds) is in a window.
+
+    ``lo, hi`` ``(n_defender, k)`` are per defender action the windows in which it counters
+    an attack the opponent may launch.
     """
     for i in range(len(cand)):
-        if defending[i] and not coming[i]:
+        if idle[i]:
             a = cand[i]
             for j in range(lo.shape[1]):
                 if lo[a, j] <= offset <= hi[a, j]:
-                    coming[i] = True
+                    idle[i] = False
                     break
+
+
+@njit(cache=True)
+def clear_idle(idle, keep):
+    """Clear in ``keep`` the ``idle`` candidates; return how many were idle."""
+    count = 0
+    for i in range(len(idle)):
+        if idle[i]:
+            keep[i] = False
+            count += 1
+    return count
 
 
 @njit(cache=True)
@@ -329,3 +355,17 @@ def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, 
             out[1, i] = effect
             flags[1, i] = strength > 1e-9
     return out, flags
+
+
+@njit(cache=True)
+def add_damage_given(value, cand, range_code, short_code, given_short, given_long, sign, taken,
+                     damage):
+    """Add to ``value`` (in place) the damage terms of the chooser's landed attacks.
+
+    ``(sign * w_D+ - taken) * damage`` where ``w_D+`` is ``given_short`` for short-range
+    attacks (``range_code == short_code``), else ``given_long``, and ``taken`` is the
+    target's weight of damage received with its team sign.
+    """
+    for i in range(len(cand)):
+        given = given_short if range_code[cand[i]] == short_code else given_long
+        value[i] = value[i] + (sign * given - taken) * damage[i]

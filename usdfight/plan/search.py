@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usdfight.plan import kernels
-from usdfight.plan.features import DODGE_LABELS, KIND_CODES, ActionTable, CounterMatrix
+from usdfight.plan.features import DODGE_LABELS, KIND_CODES, RANGE_CODES, ActionTable, CounterMatrix
 from usdfight.plan.objective import damage_weights
 from usdfight.records import Style
 
@@ -83,6 +83,11 @@ _NO_POINT = np.zeros(0)
 _NO_USES = np.zeros(0, dtype=np.int64)
 _NO_MATRIX = np.zeros((1, 1))
 _NO_WINDOW = np.zeros((1, 1, 2))
+_NEVER_CAUGHT = np.zeros(4096, dtype=bool)
+_NEVER = np.full(4096, math.inf)
+"""Shared read-only ``caught`` and ``catch_time`` of expansions outside a chase."""
+_NEVER_CAUGHT.flags.writeable = False
+_NEVER.flags.writeable = False
 
 ATTACK = KIND_CODES["attack"]
 DEFENSE = KIND_CODES["defense"]
@@ -146,6 +151,9 @@ class Context:
     signs: dict = field(default_factory=dict)
     """Cache of :func:`_attack_signs`: per (attacker, defender, successor array) the reach
     and counter windows, filled as the search meets them."""
+    bearings: dict = field(default_factory=dict)
+    """Per avatar, ``(n,)`` bearing of each action's effector at impact in its start body
+    frame (radians), measured when first needed."""
 
 
 @dataclass(frozen=True)
@@ -200,6 +208,16 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
     k = np.rint(frac * (K - 1)).astype(int)
     px, pz, _, _ = _samples(table, avatar)
     return px[k], pz[k], avatar.heading + table.turn[a] * frac
+
+
+def _end_pose(table: ActionTable, avatar: Avatar) -> tuple:
+    """:func:`position_at` the avatar's (possibly cut) end, kept on the immutable avatar."""
+    memo = avatar.__dict__.get("_end_pose")
+    if memo is not None and memo[0] is table:
+        return memo[1]
+    pose = position_at(table, avatar, avatar.end)
+    object.__setattr__(avatar, "_end_pose", (table, pose))
+    return pose
 
 
 def _fraction(table: ActionTable, avatar: Avatar, time: np.ndarray) -> np.ndarray:
@@ -300,7 +318,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     table = ctx.tables[chooser]
     style = ctx.styles[chooser]
     t = me.end
-    x0, z0, h0 = position_at(table, me, t)
+    x0, z0, h0 = _end_pose(table, me)
     x0, z0, h0 = float(x0), float(z0), float(h0)
     forced = me.forced >= 0 or (candidates is not None and not probe)
     if candidates is None:
@@ -321,10 +339,14 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     _, _, opp_torso, opp_hips = _samples(opp_table, opp)
     opp_duration = float(opp_table.duration[opp.action])
     # Aim, end points and where the opponent will be (see kernels.launch).
+    bearing = ctx.bearings.get(chooser)
+    if bearing is None:
+        bearing = np.arctan2(table.effector_at_hit[:, 0], table.effector_at_hit[:, 2])
+        ctx.bearings[chooser] = bearing
     geo, striking = kernels.launch(
-        cand, table.kind, table.hit_time, table.effector_at_hit, table.delta, table.duration,
-        t, x0, z0, h0, not ctx.chase, opp_hips, opp_torso, opp.start, opp.end, opp_duration,
-        AIM_MAX)
+        cand, table.kind, table.hit_time, table.effector_at_hit, bearing, table.delta,
+        table.duration, t, x0, z0, h0, not ctx.chase, opp_hips, opp_torso, opp.start, opp.end,
+        opp_duration, AIM_MAX)
     # Pruning of implausible choices (never of forced edges), unless nothing is left; done
     # first so the objective and the hit tests are computed for the kept choices only.
     m = len(cand)
@@ -343,11 +365,9 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 return None
             if stats is not None:
                 stats.out_of_reach += count
-            idle = _idle_defenses(ctx, state, chooser, cand, x0, z0, t)
-            if idle is not None:
-                keep &= ~idle
-                if stats is not None:
-                    stats.idle_defense += int(np.count_nonzero(idle))
+            idle = _idle_defenses(ctx, state, chooser, cand, x0, z0, t, keep)
+            if stats is not None:
+                stats.idle_defense += idle
         # Penetration is tested on the choices the other rules keep: a choice they prune is
         # gone whatever its bodies do, and when they prune all, all come back untested.
         close = _penetrating(ctx, state, chooser, cand, keep, geo, x0, z0)
@@ -416,16 +436,17 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         entry[4] = np.where(their_cancel, 0.0, damage)
         end = np.where(lands, np.minimum(end, hit_t), end)
     # Damage terms.
-    my_plus = damage_weights(style, table.range_code[cand])
     opp_sign = 1.0 if ctx.teams[target] == ctx.teams[root] else -1.0
-    value = value + (sign * my_plus - opp_sign * ctx.styles[target].wd_minus) * own_damage
+    kernels.add_damage_given(value, cand, table.range_code, RANGE_CODES["short"],
+                             float(style.wd_plus_short), float(style.wd_plus_long), sign,
+                             opp_sign * ctx.styles[target].wd_minus, own_damage)
     for e, _, _, lands, damage, _ in incoming:
         e_sign = 1.0 if ctx.teams[e] == ctx.teams[root] else -1.0
         their_plus = damage_weights(ctx.styles[e], ctx.tables[e].range_code[other_action(state, e)])
         value = value + (e_sign * their_plus - sign * style.wd_minus) * damage
     # Chase: catching ends the bout.
-    caught = np.zeros(m, dtype=bool)
-    catch_time = np.full(m, math.inf)
+    caught, catch_time = (_NEVER_CAUGHT[:m], _NEVER[:m]) if m <= len(_NEVER) else (
+        np.zeros(m, dtype=bool), np.full(m, math.inf))
     if ctx.chase and not state.caught:
         caught, catch_time = _catches(ctx, state, chooser, target, cand,
                                                             dur, x0, z0, hc)
@@ -443,11 +464,11 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
 
 
 def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x: float,
-                   z: float, t: float) -> np.ndarray | None:
-    """``(m,)`` the defending candidates of ``chooser`` at time ``t`` that face no attack.
+                   z: float, t: float, keep: np.ndarray) -> int:
+    """Clear in ``keep`` the defending candidates of ``chooser`` at ``t`` that face no attack.
 
-    ``None`` when no candidate defends. The paper's rule prunes a defense when the opponent
-    "is neither attacking nor showing any sign of attack". An opponent attacks when its
+    Returns how many were cleared. The paper's rule prunes a defense when the opponent "is
+    neither attacking nor showing any sign of attack". An opponent attacks when its
     launched attack is aimed at the chooser and has not hit yet (every candidate may answer
     it). It shows a sign of attack when it is in reach (hips closer than its longest
     attack's reach plus :data:`BODY_RADIUS`), its next choice is free (not a forced
@@ -458,14 +479,15 @@ def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x
     defense's protect interval starts (most punches), since a defense launched after the
     attack always comes too late for them.
     """
-    defending = ctx.tables[chooser].kind[cand] == DEFENSE
-    if not defending.any():
-        return None
-    coming = np.zeros(len(cand), dtype=bool)
     for e in ctx.opponents[chooser]:
         other = state.avatars[e]
         if other.target == chooser and t - TIME_EPS <= other.hit < math.inf:
-            return np.zeros(len(cand), dtype=bool)
+            return 0
+    idle, count = kernels.defenses(cand, ctx.tables[chooser].kind)
+    if not count:
+        return 0
+    for e in ctx.opponents[chooser]:
+        other = state.avatars[e]
         matrix = ctx.counters.get((e, chooser))
         if matrix is None or other.forced >= 0:
             continue
@@ -473,11 +495,11 @@ def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x
         if signs is None:
             continue
         reach, lo, hi = signs
-        ex, ez, _ = position_at(ctx.tables[e], other, other.end)
+        ex, ez, _ = _end_pose(ctx.tables[e], other)
         if math.hypot(float(ex) - x, float(ez) - z) > reach:
             continue
-        kernels.counter_windows(cand, defending, lo, hi, t - other.end, coming)
-    return defending & ~coming
+        kernels.clear_countering(cand, idle, lo, hi, t - other.end)
+    return kernels.clear_idle(idle, keep)
 
 
 def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMatrix,
@@ -609,6 +631,26 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
     return caught, first
 
 
+def _reaction_terms(table: ActionTable) -> tuple:
+    """Per hit strength and height, ``(3, r)`` and ``(2, r)`` gaps to each of the ``r``
+    reactions' own; their directions and durations: what :func:`choose_reaction` scores,
+    kept on the table's reaction array."""
+    key = id(table.reactions)
+    memo = _REACTION_TERMS.get(key)
+    if memo is not None and memo[0] is table.reactions:
+        return memo[1]
+    strength = table.reaction_strength.astype(int)
+    height = table.reaction_height.astype(int)
+    terms = (np.array([strength - s for s in range(3)]), np.array([height - h for h in range(2)]),
+             np.array([table.actions[r].direction for r in table.reactions], dtype=object),
+             np.array([float(table.duration[r]) for r in table.reactions]))
+    _REACTION_TERMS[key] = (table.reactions, terms)
+    return terms
+
+
+_REACTION_TERMS: dict = {}
+
+
 def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTable,
                     attacker: Avatar, damage: float, point: np.ndarray,
                     victim_hips: np.ndarray, victim_head: np.ndarray) -> int:
@@ -626,13 +668,12 @@ def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTa
         point[2] - victim_hips[2]) * math.sin(victim.heading)
     side = "left" if rel_x > 0.05 else "right" if rel_x < -0.05 else "middle"
     best, best_score = -1, -math.inf
-    for i, reaction in enumerate(table.reactions):
-        score = (-2.0 * abs(int(table.reaction_strength[i]) - strength)
-                 - 1.0 * abs(int(table.reaction_height[i]) - height)
-                 + 0.5 * (table.actions[reaction].direction == side)
-                 - 0.1 * float(table.duration[reaction]))
+    strength_gap, height_gap, directions, duration = _reaction_terms(table)
+    scores = ((-2.0 * np.abs(strength_gap[strength]) - 1.0 * np.abs(height_gap[height])
+               + 0.5 * (directions == side)) - 0.1 * duration)
+    for reaction, score in zip(table.reactions.tolist(), scores.tolist()):
         if score > best_score + 1e-12:
-            best, best_score = int(reaction), score
+            best, best_score = reaction, score
     # Stepping back to recover balance counts as a reaction of strength one half.
     for recovery in table.recoveries:
         score = -2.0 * abs(0.5 - strength) - 0.1 * float(table.duration[recovery])
