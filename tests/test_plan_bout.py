@@ -243,3 +243,28 @@ def test_counter_windows_move_with_the_attackers_hit_time_across_libraries():
     assert matrix.effectiveness[jab, label["duck"]] == 0.0
     same = counter_matrix(defender, defender, libraries)
     np.testing.assert_allclose(same.window[own_straight, label["block"]], row.window)
+
+
+def test_a_library_without_a_table_is_matched_by_arrival_like_a_foreign_attack():
+    from usdfight.analysis.counters import arrival_effectiveness
+    from usdfight.plan.features import build_action_table, counter_matrix
+
+    bare = pf.library("bare", with_counters=False)
+    libraries = {"bare": bare, "boxer": pf.library("boxer")}
+    table = build_action_table(pf.fighter("/B", library="bare"), libraries)
+    matrix = counter_matrix(table, table, libraries)
+    # The same rule as for an attack of another performer that this one never threw.
+    attacks = [i for i, a in enumerate(table.actions) if a.kind == "attack"]
+    defenses = [i for i, a in enumerate(table.actions) if a.kind == "defense"]
+    assert attacks and defenses
+    covered = 0
+    for a in attacks:
+        for d in defenses:
+            expected = arrival_effectiveness(table.actions[d], table.actions[a])
+            assert matrix.effectiveness[a, d] == expected
+            if expected:
+                covered += 1
+                lo, hi = table.protect[d]
+                np.testing.assert_allclose(matrix.window[a, d],
+                                           (table.hit_time[a] - hi, table.hit_time[a] - lo))
+    assert covered

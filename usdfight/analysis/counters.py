@@ -48,6 +48,8 @@ BLOCK_RADIUS_M = 0.14
 """A defender's hand this close to the effector at the hit frame blocks it, metres."""
 BLOCK_EFFECTIVENESS = 0.7
 """Share of the damage a block or parry removes."""
+DODGE_LABELS = ("duck", "swayBack", "slipLeft", "slipRight")
+"""Defense labels that move the body out of the way (a miss) rather than block."""
 GROUP_SPAN_S = 0.08
 """Largest spread of hit times (or protect starts and ends) inside one row, seconds."""
 
@@ -68,6 +70,19 @@ def protects(defense: Action, attack: Action) -> bool:
     heights = heights | {defense.height}
     directions = directions | {defense.direction}
     return attack.height in heights and attack.direction in directions
+
+
+def arrival_effectiveness(defense: Action, attack: Action) -> float:
+    """Share of ``attack``'s damage ``defense`` removes when matched only by where it arrives.
+
+    The rule for pairs no kinematic replay has judged (libraries shipped without a table, and
+    attacks of another performer that this one never threw): 0 when the defense does not
+    cover the arrival (:func:`protects`), 1 for a dodge (a miss), else a block's
+    :data:`BLOCK_EFFECTIVENESS`.
+    """
+    if not protects(defense, attack):
+        return 0.0
+    return 1.0 if defense.label in DODGE_LABELS else BLOCK_EFFECTIVENESS
 
 
 def window_of(attack: Action, defense: Action, fps: float) -> tuple[float, float]:

@@ -19,7 +19,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from usdfight.analysis.bodyframe import headings, to_body_frame
-from usdfight.analysis.counters import BLOCK_EFFECTIVENESS, CounterTable, protects
+from usdfight.analysis.counters import (
+    DODGE_LABELS,  # noqa: F401  (imported from here by plan.search)
+    CounterTable,
+    arrival_effectiveness,
+)
 from usdfight.errors import EmptyLibrary
 from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, wrap_angle, yaw_of
 from usdfight.motion.skeleton import fk
@@ -29,8 +33,6 @@ TRAJECTORY_SAMPLES = 9
 """Instants sampled over each action (evenly in time, first and last frame included)."""
 KIND_CODES = {"attack": 0, "defense": 1, "transition": 2, "reaction": 3, "idle": 4, "unknown": 5}
 RANGE_CODES = {"short": 0, "long": 1, "none": 2}
-DODGE_LABELS = ("duck", "swayBack", "slipLeft", "slipRight")
-"""Defenses that move the body out of the way (a countered attack is a dodge, else a block)."""
 
 
 @dataclass(eq=False)
@@ -262,24 +264,21 @@ class CounterMatrix:
 
 
 def _automatic_rows(table: ActionTable) -> list[Counter]:
-    """Counter rows matched by height and direction, for libraries shipped without a table."""
+    """Counter rows for libraries shipped without a table: every defense against every attack
+    arriving where it protects, as :func:`usdfight.analysis.counters.arrival_effectiveness`
+    rules (the same rule as for attacks of another performer, below)."""
     rows = []
     for d, defense in enumerate(table.actions):
-        if defense.kind != "defense":
+        lo, hi = table.protect[d]
+        if defense.kind != "defense" or hi <= lo:
             continue
         for a, attack in enumerate(table.actions):
-            if attack.kind != "attack" or attack.height != defense.height:
-                continue
-            if defense.direction not in (attack.direction, "middle", "none") and \
-                    attack.direction not in ("middle", "none"):
-                continue
-            lo, hi = table.protect[d]
-            if hi <= lo:
-                continue
-            hit = table.hit_time[a]
-            rows.append(Counter(name=f"auto_{attack.name}_{defense.name}", attacks=(attack.name,),
-                                defenses=(defense.name,), window=(hit - hi, hit - lo),
-                                effectiveness=1.0 if defense.label in DODGE_LABELS else 0.8))
+            effect = arrival_effectiveness(defense, attack) if attack.kind == "attack" else 0.0
+            if effect > 0.0:
+                hit = table.hit_time[a]
+                rows.append(Counter(name=f"auto_{attack.name}_{defense.name}",
+                                    attacks=(attack.name,), defenses=(defense.name,),
+                                    window=(hit - hi, hit - lo), effectiveness=effect))
     return rows
 
 
@@ -288,8 +287,8 @@ def counter_matrix(attacker: ActionTable, defender: ActionTable,
     """The defender library's composed counter table as a matrix over the two fighters' actions.
 
     The pairs come from :class:`usdfight.analysis.counters.CounterTable` over the defender's
-    library (expert rows override automatic ones there), or from rows matched by height and
-    direction when the library was shipped without a table. A row names attacks of the
+    library (expert rows override automatic ones there), or from rows matched by where each
+    attack arrives when the library was shipped without a table. A row names attacks of the
     defender's library; an attacker's action from another library stands for every such
     attack with its label, height and direction. A window is defense launch minus attack
     launch, so it moves with the hit: an attack that lands ``dt`` seconds later than the one
@@ -325,11 +324,11 @@ def counter_matrix(attacker: ActionTable, defender: ActionTable,
             # An attack this performer never threw: matched by where it arrives (the paper's
             # initial height-and-direction matching), its window from its own hit time.
             for d in defenses:
-                if protects(defender.actions[d], attack):
+                effect = arrival_effectiveness(defender.actions[d], attack)
+                if effect > 0.0:
                     lo, hi = defender.protect[d]
                     window[a, d] = (attacker.hit_time[a] - hi, attacker.hit_time[a] - lo)
-                    eff[a, d] = 1.0 if defender.actions[d].label in DODGE_LABELS \
-                        else BLOCK_EFFECTIVENESS
+                    eff[a, d] = effect
             continue
         for h in named:
             shift = float(attacker.hit_time[a] - defender.hit_time[h]) if key != home else 0.0
