@@ -84,8 +84,9 @@ def run(name, libraries, library, reaction_library, depths, seconds, samples, tr
     setup = time.process_time() - t0
     print(f"\n{name}: {len(lib.actions)} actions, {len(lib.nodes)} pose nodes, "
           f"{len(lib.counters)} counter rows; {seconds:.0f} s bouts at {FPS:.0f} fps, "
-          f"beam {DEFAULT_BEAM}; action table, counter matrices and kernels ready in "
-          f"{setup:.1f} CPU s (once, not in the table)")
+          f"beam {DEFAULT_BEAM}\naction table, counter matrices and kernels ready in "
+          f"{setup:.1f} CPU s, once per library, not in the table (one {seconds:.0f} s bout "
+          f"paying them would add {setup / seconds:.3f} CPU s per second)")
     print(f"{'depth':>5} {'cpu s/s':>8} {'decisions':>9} {'nodes/dec':>10} {'leaves/dec':>11} "
           f"{'branching':>9} {'pruned':>7} {'leaves/critical':>16} {'ab speed-up':>12}")
     for depth in depths:

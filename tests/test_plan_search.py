@@ -303,3 +303,11 @@ def test_wrap_matches_numpy_angle_wrapping_bit_for_bit():
     wrapped = np.array([kernels.wrap(float(a)) for a in angles])
     assert np.array_equal(wrapped, wrap_angle(angles))
     assert np.array_equal(np.signbit(wrapped), np.signbit(wrap_angle(angles)))
+
+
+def test_counter_windows_merge_where_they_overlap_or_touch():
+    from usdfight.plan.search import TIME_EPS, _merged_windows
+    windows = np.array([[3.0, 4.0], [0.0, 1.0], [0.5, 2.0], [4.0 + TIME_EPS, 5.0], [1.5, 1.8]])
+    starts, ends = _merged_windows(windows)
+    assert np.allclose(starts, [0.0 - TIME_EPS, 3.0 - TIME_EPS])
+    assert np.allclose(ends, [2.0 + TIME_EPS, 5.0 + TIME_EPS])

@@ -154,6 +154,8 @@ class Context:
     bearings: dict = field(default_factory=dict)
     """Per avatar, ``(n,)`` bearing of each action's effector at impact in its start body
     frame (radians), measured when first needed."""
+    reactions: dict = field(default_factory=dict)
+    """Cache of :func:`reaction_terms` per action table."""
 
 
 @dataclass(frozen=True)
@@ -525,26 +527,32 @@ def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMat
         reach = float(np.max(np.hypot(table.effector_at_hit[attacks, 0],
                                       table.effector_at_hit[attacks, 2]))) + BODY_RADIUS
         effective = matrix.effectiveness[attacks] > 0
-        windows = []
-        for d in range(effective.shape[1]):
-            rows = np.flatnonzero(effective[:, d])
-            merged: list[list[float]] = []
-            for lo, hi in sorted(map(tuple, matrix.window[attacks[rows], d])):
-                lo, hi = lo - TIME_EPS, hi + TIME_EPS
-                if merged and lo <= merged[-1][1]:
-                    merged[-1][1] = max(merged[-1][1], hi)
-                else:
-                    merged.append([lo, hi])
-            windows.append(merged)
-        width = max(1, max(len(w) for w in windows))
+        windows = [_merged_windows(matrix.window[attacks[effective[:, d]], d])
+                   if effective[:, d].any() else ([], []) for d in range(effective.shape[1])]
+        width = max(1, max(len(w[0]) for w in windows))
         lo = np.full((len(windows), width), math.inf)
         hi = np.full((len(windows), width), -math.inf)
-        for d, merged in enumerate(windows):
-            for i, (a, b) in enumerate(merged):
-                lo[d, i], hi[d, i] = a, b
+        for d, (starts, ends) in enumerate(windows):
+            lo[d, :len(starts)] = starts
+            hi[d, :len(ends)] = ends
         signs = (reach, lo, hi)
     ctx.signs[key] = (following, signs)
     return signs
+
+
+def _merged_windows(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends of the union of ``(k, 2)`` windows widened by :data:`TIME_EPS`, seconds.
+
+    In order of start; a window starting at or before the farthest end so far joins it.
+    """
+    order = np.lexsort((windows[:, 1], windows[:, 0]))
+    starts = windows[order, 0] - TIME_EPS
+    ends = windows[order, 1] + TIME_EPS
+    reach = np.maximum.accumulate(ends)
+    opens = np.ones(len(starts), dtype=bool)
+    opens[1:] = starts[1:] > reach[:-1]
+    first = np.flatnonzero(opens)
+    return starts[first], np.maximum.reduceat(ends, first)
 
 
 def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, tested: np.ndarray,
@@ -631,36 +639,35 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
     return caught, first
 
 
-def _reaction_terms(table: ActionTable) -> tuple:
-    """Per hit strength and height, ``(3, r)`` and ``(2, r)`` gaps to each of the ``r``
-    reactions' own; their directions and durations: what :func:`choose_reaction` scores,
-    kept on the table's reaction array."""
-    key = id(table.reactions)
-    memo = _REACTION_TERMS.get(key)
-    if memo is not None and memo[0] is table.reactions:
+def reaction_terms(ctx: Context, table: ActionTable) -> tuple:
+    """What :func:`choose_reaction` scores, per table, measured once per context.
+
+    Per hit strength and height, ``(3, r)`` and ``(2, r)`` gaps to each of the table's
+    ``r`` reactions' own; their directions and durations.
+    """
+    memo = ctx.reactions.get(id(table))
+    if memo is not None and memo[0] is table:
         return memo[1]
     strength = table.reaction_strength.astype(int)
     height = table.reaction_height.astype(int)
     terms = (np.array([strength - s for s in range(3)]), np.array([height - h for h in range(2)]),
              np.array([table.actions[r].direction for r in table.reactions], dtype=object),
              np.array([float(table.duration[r]) for r in table.reactions]))
-    _REACTION_TERMS[key] = (table.reactions, terms)
+    ctx.reactions[id(table)] = (table, terms)
     return terms
-
-
-_REACTION_TERMS: dict = {}
 
 
 def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTable,
                     attacker: Avatar, damage: float, point: np.ndarray,
-                    victim_hips: np.ndarray, victim_head: np.ndarray) -> int:
+                    victim_hips: np.ndarray, victim_head: np.ndarray, terms: tuple) -> int:
     """The hit reaction for an impact: by height (head or body), side and strength.
 
     Height: the impact point is above the hips' level plus two thirds of the torso; strength:
     ``damage`` against :data:`HEAVY_HIT` and :data:`KNOCKDOWN_HIT`; side: the reaction's
     direction matching where the strike arrived (victim's frame); shorter reactions win
     ties, then the lowest index, so the choice is deterministic. A step back (the table's
-    recoveries) stands in for a light or heavy reaction the library lacks.
+    recoveries) stands in for a light or heavy reaction the library lacks. ``terms`` are
+    the table's :func:`reaction_terms`.
     """
     height = 0 if point[1] >= victim_hips[1] + 0.66 * (victim_head[1] - victim_hips[1]) else 1
     strength = 2 if damage >= KNOCKDOWN_HIT else 1 if damage >= HEAVY_HIT else 0
@@ -668,7 +675,7 @@ def choose_reaction(table: ActionTable, victim: Avatar, attacker_table: ActionTa
         point[2] - victim_hips[2]) * math.sin(victim.heading)
     side = "left" if rel_x > 0.05 else "right" if rel_x < -0.05 else "middle"
     best, best_score = -1, -math.inf
-    strength_gap, height_gap, directions, duration = _reaction_terms(table)
+    strength_gap, height_gap, directions, duration = terms
     scores = ((-2.0 * np.abs(strength_gap[strength]) - 1.0 * np.abs(height_gap[height])
                + 0.5 * (directions == side)) - 0.1 * duration)
     for reaction, score in zip(table.reactions.tolist(), scores.tolist()):
@@ -720,7 +727,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         if exp.own_lands[k]:
             damage = float(exp.own_damage[k])
             hips, head = torso_at(ctx.tables[target], opp, hit_time)
-            reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head)
+            reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head,
+                                       reaction_terms(ctx, ctx.tables[target]))
             avatars[target] = Avatar(opp.x, opp.z, opp.heading, opp.action, opp.start, hit_time,
                                      hit=math.inf, target=opp.target, forced=reaction,
                                      checkpoint=opp.checkpoint, reacting=opp.reacting)
@@ -746,7 +754,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
                             checkpoint=other.checkpoint, reacting=other.reacting)
         if lands[k]:
             hips, head = torso_at(table, me, hit_time)
-            reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head)
+            reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head,
+                                       reaction_terms(ctx, table))
             me = Avatar(me.x, me.z, me.heading, me.action, me.start, hit_time, hit=math.inf,
                         target=me.target, forced=reaction, checkpoint=me.checkpoint,
                         reacting=me.reacting)
@@ -853,17 +862,17 @@ class Searcher:
             exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
             self.stats.nodes += 1
         values = path + exp.value
-        order = expanded_children(self.ctx, exp, values, maximising, depth)
         if depth == 1:
-            if maximising:
-                cut = np.flatnonzero(values[order] >= beta)
-            else:
-                cut = np.flatnonzero(values[order] <= alpha)
-            self.stats.leaves += int(cut[0] + 1) if len(cut) else len(order)
+            # The best child (ties to the lower index, as the ordering has them) is the one
+            # visited first: it alone cuts off when any does.
+            first = int(np.argmax(values) if maximising else np.argmin(values))
+            best = float(values[first])
+            cuts = best >= beta if maximising else best <= alpha
+            self.stats.leaves += 1 if cuts else len(values)
             if self.killers is not None:
-                self.killers[chooser] = int(exp.candidates[order[0]])
-            best = float(values[order[0]])
+                self.killers[chooser] = int(exp.candidates[first])
             return best
+        order = expanded_children(self.ctx, exp, values, maximising, depth)
         order = self._killer_first(chooser, depth, exp, order)
         best = -math.inf if maximising else math.inf
         best_k = int(order[0])
