@@ -2,8 +2,9 @@
 
 A node is the moment an avatar's action ends: that avatar chooses its next action. Plies are
 therefore not alternate; whoever's action ends first chooses, possibly several times in a
-row. Every expansion evaluates all the chooser's candidate actions at once over numpy arrays
-(objective, hit tests, pruning); the recursion only walks the chosen children.
+row. Every expansion evaluates all the chooser's candidate actions at once, in loops over
+arrays compiled by :mod:`usdfight.plan.kernels` (objective, hit tests, pruning); the recursion
+only walks the chosen children.
 
 Simultaneous ends (the rule, symmetric in the fighters): when several avatars' actions end at
 the same instant, the avatar whose decision is being searched (the root) chooses first and
