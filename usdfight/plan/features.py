@@ -19,11 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from usdfight.analysis.bodyframe import headings, to_body_frame
-from usdfight.analysis.counters import (
-    DODGE_LABELS,  # noqa: F401  (imported from here by plan.search)
-    CounterTable,
-    arrival_effectiveness,
-)
+from usdfight.analysis.counters import CounterTable, arrival_effectiveness
 from usdfight.errors import EmptyLibrary
 from usdfight.motion.rotations import quat_apply, quat_inv, quat_mul, wrap_angle, yaw_of
 from usdfight.motion.skeleton import fk

@@ -44,8 +44,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdfight.analysis.counters import DODGE_LABELS
 from usdfight.plan import kernels
-from usdfight.plan.features import DODGE_LABELS, KIND_CODES, RANGE_CODES, ActionTable, CounterMatrix
+from usdfight.plan.features import KIND_CODES, RANGE_CODES, ActionTable, CounterMatrix
 from usdfight.plan.objective import damage_weights
 from usdfight.records import Style
 
