@@ -103,11 +103,11 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "not reached: the sample tired performer's actions last about 2.6 times the energetic's "
-    "(78 against 201 actions in 2 minutes, its pauses inside them) and energetic punches land "
-    "0.18 s after launch (median), before any defense protects (0.20 s); searching depth 5 "
-    "finds no action without such an opening, so the tired fighter lands 0 or 1 strikes a "
-    "bout (issue 5 asks it to out-damage the energetic fighter in >= 60% of bouts)"))
+    "not reached with the shipped tired performer: its strikes land 0.65 s after launch "
+    "(median), 72% of the energetic fighter's actions end sooner and its punches land in "
+    "0.18 s, so a tired strike is seen and beaten to the punch at any depth (0 of 8 bouts "
+    "won, benchmarks/bench_tired.py); one differing only in strike speed wins 5 of 8 "
+    "(issue 5 asks for >= 60% of bouts)"))
 def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
     deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
