@@ -13,16 +13,7 @@ import math
 
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # numba is optional: the same code runs uncompiled
-    def njit(*_args, **_kwargs):
-        """Stand-in for :func:`numba.njit` that returns the function unchanged."""
-        def wrap(function):
-            return function
-        return wrap
-
-HAVE_NUMBA = njit.__module__.startswith("numba")
+from usdfight.jit import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA: is this module compiled)
 
 SEPARATION_PASSES = 4
 """Passes over the core capsule pairs when whole fighters are shifted apart each frame."""

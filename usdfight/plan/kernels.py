@@ -24,8 +24,7 @@ import math
 
 import numpy as np
 
-# The project's one numba shim (a stand-in ``njit`` when numba is absent).
-from usdfight.physics.kernels import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA is re-exported)
+from usdfight.jit import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA: is this module compiled)
 
 SAMPLES = 9
 """Sampled instants per action (``usdfight.plan.search.K``)."""
