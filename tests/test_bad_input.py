@@ -148,7 +148,8 @@ def test_as_a_subprocess_bad_input_is_one_line_without_traceback(name, verb, tmp
     env = dict(os.environ, PYTHONPATH=str(REPO))
     run = subprocess.run([sys.executable, "-m", "usdfight.cli",
                           *argv_for(verb, BAD / name, tmp_path)],
-                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120,
+                         check=False)
     assert run.returncode == 2
     assert "Traceback" not in run.stderr
     lines = [line for line in run.stderr.splitlines() if line.strip()]

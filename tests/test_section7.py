@@ -28,8 +28,8 @@ STARTS = 20
 SECONDS = 20.0
 FPS = 30.0
 FRAMES = int(SECONDS * FPS) + 1
-GENERAL = dict(w_theta=10.0, w_r=10.0, r_d=0.8, wd_plus_short=1e5, wd_plus_long=1e5,
-               wd_minus=1e5)
+GENERAL = {"w_theta": 10.0, "w_r": 10.0, "r_d": 0.8, "wd_plus_short": 1e5,
+           "wd_plus_long": 1e5, "wd_minus": 1e5}
 INFIGHTER = dict(GENERAL, r_d=0.5, wd_plus_short=1e5, wd_plus_long=1e1)
 OUTBOXER = dict(GENERAL, r_d=2.0, wd_plus_short=1e1, wd_plus_long=1e5)
 PATH_FOLLOWER = dict(GENERAL, w_l=10.0)

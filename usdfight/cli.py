@@ -360,7 +360,7 @@ def _run_ingest(args: argparse.Namespace) -> int:
     def progress(step: str, share: float) -> None:
         if step != shown["step"]:
             shown["step"] = step
-            filled = int(round(share * 20))
+            filled = round(share * 20)
             _say(args, f"ingest: [{'#' * filled}{'.' * (20 - filled)}] {share:4.0%} {step}")
 
     with _naming(", ".join(args.takes)):

@@ -478,7 +478,7 @@ def _separate_bodies(x, held, fighter_of_particle, seg_a, seg_b, seg_ta, seg_tb,
         for q in range(core_i.shape[0]):
             si = core_i[q]
             sj = core_j[q]
-            nx, ny, nz, full, _, _ = _capsule_gap(
+            nx, _, nz, full, _, _ = _capsule_gap(
                 x, seg_a[si], seg_b[si], seg_ta[si], seg_tb[si], seg_a[sj], seg_b[sj],
                 seg_ta[sj], seg_tb[sj], a0, a1, b0, b1)
             depth = seg_radius[si] + seg_radius[sj] - full

@@ -18,6 +18,8 @@ rule for running), ``run`` up to mid-stance of the first contact after braking b
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from usdfight.synth.body import TOE_HEIGHT, Performance, yaw_matrix
@@ -365,7 +367,7 @@ def _stride_segments(segments: list[dict], contacts: np.ndarray) -> list[dict]:
             continue
         inner = [int(c) for c in centres if segment["start"] + 1 < c < segment["end"] - 1]
         bounds = [segment["start"], *inner, segment["end"] + 1]
-        for first, after in zip(bounds[:-1], bounds[1:]):
+        for first, after in itertools.pairwise(bounds):
             out.append({**segment, "start": first, "end": after - 1})
     return out
 
