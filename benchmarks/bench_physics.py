@@ -13,7 +13,12 @@ planner's preferred distance), so the kinematic bodies pass through each other, 
 synthetic head hit every ``--hit-every`` seconds (alternately, 7 m/s). Run:
 
     /work/venv/bin/python benchmarks/bench_physics.py [--shots GLOB ...] [--no-cmu]
-        [--seconds 20] [--gap 0.6 0.85] [--no-speed-limit]
+        [--seconds 20] [--gap 0.6 0.85] [--no-speed-limit] [--crowd SHOT]
+
+Section 3, a crowd shot (``--crowd stages/crowd/brawl.usda``, off by default): the shot is
+solved by ``usdfight solve --workers 2`` with and without physics, read back through UsdSkel,
+and the deepest capsule penetration between any two fighters is measured per frame (pairs
+whose hips never come within :data:`CROWD_REACH_M` are skipped: their bodies cannot touch).
 
 Figures are measured on the written joint arrays (forward kinematics of the output local
 rotations and translations); the kinematic column is the staged input itself.
@@ -38,7 +43,7 @@ from usdfight.analysis.joints import detect_joints
 from usdfight.motion.bvh import read_bvh
 from usdfight.motion.skeleton import fk
 from usdfight.physics import metrics
-from usdfight.physics.bodies import body_capsules, max_penetration
+from usdfight.physics.bodies import body_capsules, capsule_penetration, max_penetration
 from usdfight.physics.solver import simulate_particles
 from usdfight.physics.staging import face_to_face, head_hits
 
@@ -280,6 +285,49 @@ def shot_table(figures: dict[str, dict]) -> list[tuple]:
     return rows
 
 
+CROWD_REACH_M = 2.5
+"""Hips farther apart than this (floor distance) leave two bodies no way to touch, metres."""
+
+
+def measure_crowd(shot: Path, work: Path) -> dict:
+    """Penetration between any two fighters of a crowd shot solved off and on (section 3)."""
+    from usdfight.cli import main as cli
+    from usdfight.usd.readback import read_written_joints
+    from usdfight.usd.shot import read_shot
+
+    setup = read_shot(shot)
+    library_of = {f.path: setup.libraries[f.library] for f in setup.fighters}
+    out = {}
+    for label, extra in (("off", ["--no-physics"]), ("on", [])):
+        target = work / shot.stem / label / "shot_solved.usda"
+        start = time.perf_counter()
+        code = cli(["solve", str(shot), "-o", str(target), "--workers", "2", "--quiet", *extra])
+        wall = time.perf_counter() - start
+        if code != 0:
+            raise SystemExit(f"usdfight solve {shot} exited {code}")
+        joints = read_written_joints(target)
+        paths = sorted(joints)
+        bodies = [body_capsules(library_of[p].skeleton, library_of[p].joints) for p in paths]
+        gpos = [joints[p].gpos for p in paths]
+        hips = [g[:, library_of[p].joints.hips] for g, p in zip(gpos, paths)]
+        frames = gpos[0].shape[0]
+        deepest = np.zeros(frames)
+        worst = (0.0, "", "", 0)
+        for i in range(len(paths)):
+            for k in range(i + 1, len(paths)):
+                floor = np.hypot(hips[i][:, 0] - hips[k][:, 0], hips[i][:, 2] - hips[k][:, 2])
+                if floor.min() > CROWD_REACH_M:
+                    continue
+                depth = capsule_penetration(bodies[i], gpos[i], bodies[k], gpos[k])
+                depth = depth.reshape(frames, -1).max(axis=1)
+                deepest = np.maximum(deepest, depth)
+                if depth.max() > worst[0]:
+                    worst = (float(depth.max()), paths[i], paths[k], int(depth.argmax()))
+        out[label] = {"deepest": deepest, "worst": worst, "wall": wall,
+                      "fighters": len(paths)}
+    return out
+
+
 def print_rows(rows: list[tuple]) -> None:
     """Print ``(figure, off, on, goal)`` rows as a table."""
     print(f"{'figure':56s}{'off':>11s}{'on':>11s}  goal")
@@ -296,6 +344,8 @@ def main() -> int:
                         help="shot files or globs under the repository (default: demo and "
                              "scenarios); none skips the section")
     parser.add_argument("--no-cmu", action="store_true", help="skip the CMU staging section")
+    parser.add_argument("--crowd", metavar="SHOT",
+                        help="also measure a crowd shot (stages/crowd/brawl.usda, say)")
     parser.add_argument("--no-speed-limit", action="store_true",
                         help="simulate without the source's joint speed limit (diagnosis)")
     args = parser.parse_args()
@@ -318,6 +368,19 @@ def main() -> int:
         print(f"\n{len(shots)} solved shots written and read back through UsdSkel; "
               "off = --no-physics, on = physics")
         print_rows(shot_table(figures))
+        print()
+    if args.crowd:
+        shot = (REPO / args.crowd) if not Path(args.crowd).is_absolute() else Path(args.crowd)
+        with tempfile.TemporaryDirectory() as work:
+            crowd = measure_crowd(shot, Path(work))
+        print(f"crowd {shot.name}: {crowd['on']['fighters']} fighters, "
+              f"{len(crowd['on']['deepest'])} frames, usdfight solve --workers 2; wall "
+              f"{crowd['off']['wall']:.1f} s off, {crowd['on']['wall']:.1f} s on")
+        for label in ("off", "on"):
+            deepest, (depth, a, b, frame) = crowd[label]["deepest"], crowd[label]["worst"]
+            print(f"  {label}: largest penetration between two fighters {100 * depth:.2f} cm "
+                  f"({a} and {b}, frame {frame}); frames over 2 cm "
+                  f"{int((deepest > 0.02).sum())} of {len(deepest)}")
         print()
     if args.no_cmu:
         return 0
