@@ -85,12 +85,6 @@ def arrival_effectiveness(defense: Action, attack: Action) -> float:
     return 1.0 if defense.label in DODGE_LABELS else BLOCK_EFFECTIVENESS
 
 
-def window_of(attack: Action, defense: Action, fps: float) -> tuple[float, float]:
-    """Launch offsets (defense minus attack, seconds) at which ``defense`` covers the hit."""
-    hit = attack.hit_frame / fps
-    return (hit - defense.protect[1], hit - defense.protect[0])
-
-
 def replay_pair(attack: Action, defense: Action, trajectories: Trajectories, fps: float,
                 offset_s: float) -> float:
     """Share of ``attack``'s damage removed by ``defense`` launched ``offset_s`` after it.

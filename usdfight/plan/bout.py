@@ -255,10 +255,7 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
         keep = np.flatnonzero(searched)
         return int(keep[select(values[keep], candidates[keep], temperature, rng)])
     top = values.max()
-    if temperature <= 0 or len(values) == 1:
-        tied = np.flatnonzero(values >= top)
-        return int(tied[np.argmin(candidates[tied])])
-    spread = float(np.std(values))
+    spread = float(np.std(values)) if temperature > 0 and len(values) > 1 else 0.0
     if not spread > 0:
         tied = np.flatnonzero(values >= top)
         return int(tied[np.argmin(candidates[tied])])
