@@ -25,8 +25,9 @@ from usdfight.plan.search import (
 
 @pytest.fixture(scope="module")
 def context():
+    """The paper's perfect-information tree (reaction time 0): these tests pin its search."""
     library = pf.library()
-    a, b = pf.facing_pair(1.0)
+    a, b = pf.facing_pair(1.0, reaction_time=0.0)
     return make_context([a, b], {"boxer": library}, 600, 30.0)
 
 

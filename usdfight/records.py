@@ -205,6 +205,9 @@ class Style:
     """Search depth in plies (the avatar's intelligence)."""
     temperature: float = 0.0
     """Selection temperature; 0 is deterministic min-max."""
+    reaction_time: float = 0.2
+    """Seconds before the avatar perceives what an opponent's newly launched action is (an
+    attack coming, a defense up); 0 is the paper's perfect information."""
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from usdfight.plan.search import (
     Stats,
     child,
     expand,
+    perceived,
     position_at,
 )
 from usdfight.plan.synthesis import Segment, synthesize
@@ -408,13 +409,12 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                     if launched_at > now - REPETITION_WINDOW:
                         counts[action] += 1
                 ctx.root_uses[i] = counts
-            if decision_log is not None:
-                decision_log.append((c, State(state.avatars, tuple(() for _ in fighters),
-                                              state.caught),
-                                     [u.copy() for u in ctx.root_uses]))
-            searcher = Searcher(ctx, root=c)
             style = fighters[c].style
-            root_state = State(state.avatars, tuple(() for _ in fighters), state.caught)
+            root_state = perceived(ctx, State(state.avatars, tuple(() for _ in fighters),
+                                              state.caught), c, style.reaction_time)
+            if decision_log is not None:
+                decision_log.append((c, root_state, [u.copy() for u in ctx.root_uses]))
+            searcher = Searcher(ctx, root=c)
             with _without_cyclic_gc():
                 exp, values = searcher.root_values(root_state, style.depth,
                                                    exact=style.temperature > 0)
@@ -429,7 +429,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                          "idle_defense", "penetrating"):
                 setattr(totals, name, getattr(totals, name) + getattr(searcher.stats, name))
         for c in choosers:
-            exp = expand(ctx, state, c, root=c, candidates=np.array([choices[c]]), prune=False)
+            exp = expand(ctx, state, c, root=c, candidates=np.array([choices[c]]), prune=False,
+                         outcome_seed=seed)
             forced = state.avatars[c].forced >= 0
             state = child(ctx, state, exp, 0, raw_events)
             me = state.avatars[c]
@@ -499,7 +500,7 @@ def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:
     for time, kind, actor, target, action, damage, point, velocity in raw:
         if time > horizon + TIME_EPS:
             continue
-        table = ctx.tables[actor] if kind in ("launch", "hit", "block", "dodge", "knockdown") \
+        table = ctx.tables[actor] if kind in ("launch", "hit", "block", "dodge", "miss", "knockdown") \
             else None
         name = table.actions[action].name if (table is not None and action >= 0) else ""
         out.append(Event(time=round(float(time), 9), kind=kind, actor=ctx.paths[actor],

@@ -29,6 +29,22 @@ TRAJECTORY_SAMPLES = 9
 """Instants sampled over each action (evenly in time, first and last frame included)."""
 KIND_CODES = {"attack": 0, "defense": 1, "transition": 2, "reaction": 3, "idle": 4, "unknown": 5}
 RANGE_CODES = {"short": 0, "long": 1, "none": 2}
+GUARD_COVER = {("high", "middle"): 0.8, ("high", "left"): 0.6, ("high", "right"): 0.6,
+               ("high", "upwards"): 0.35, ("middle", "middle"): 0.5, ("middle", "left"): 0.5,
+               ("middle", "right"): 0.5, ("middle", "upwards"): 0.5}
+"""Chance that a fully raised guard (gloves at the head, elbows in) stops an attack, by where
+it arrives (height, direction): jabs and straights come down the middle into the gloves,
+hooks round them to the temples, uppercuts up through the gap between them, body shots
+meet only the elbows; low strikes and unlisted arrivals are not covered. Calibrated so that
+guarded exchanges land about a third of their strikes, as CompuBox counts of professional
+bouts do (``benchmarks/bench_fight_stats.py``)."""
+
+
+def guard_cover(action: Action) -> float:
+    """:data:`GUARD_COVER` of an attack (0 for any other action)."""
+    if action.kind != "attack":
+        return 0.0
+    return GUARD_COVER.get((action.height, action.direction), 0.0)
 
 
 @dataclass(eq=False)
@@ -67,6 +83,12 @@ class ActionTable:
     """``(n, K, 2, 3)`` hips and head positions at :data:`TRAJECTORY_SAMPLES` instants, body frame."""
     hands: np.ndarray
     """``(n, K, 2, 3)`` left and right hand positions at the sampled instants, body frame."""
+    hand_height: np.ndarray
+    """``(n, K, 2)`` the hands' heights above the floor at the sampled instants, metres (the
+    y of :attr:`hands`): how high a guard is held."""
+    guard_cover: np.ndarray
+    """``(n,)`` chance that a fully raised guard stops each attack, from where it arrives
+    (:data:`GUARD_COVER`; 0 for actions that are not attacks)."""
     hips_path: np.ndarray
     """``(n, K, 2)`` hips floor position (x, z) at the sampled instants, body frame."""
     protect: np.ndarray
@@ -239,6 +261,8 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
         end_node=np.array([a.end_node for a in actions], dtype=int),
         torso=np.array([f["torso"] for f in feats]),
         hands=np.array([f["hands"] for f in feats]),
+        hand_height=np.ascontiguousarray(np.array([f["hands"] for f in feats])[..., 1]),
+        guard_cover=np.array([guard_cover(a) for a in actions]),
         hips_path=np.array([f["hips_path"] for f in feats]),
         protect=np.array([a.protect for a in actions], dtype=float).reshape(-1, 2),
         successors=_graph_successors(actions, own_count),

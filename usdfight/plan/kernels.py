@@ -32,6 +32,8 @@ ATTACK_KIND = 0
 """Kind code of an attack (``usdfight.plan.features.KIND_CODES``)."""
 DEFENSE_KIND = 1
 """Kind code of a defense."""
+REACTION_KIND = 3
+"""Kind code of a hit reaction."""
 
 # Rows of the ``(8, m)`` candidate geometry returned by :func:`launch` (one array, not eight:
 # handing an array back to Python costs about a microsecond, as much as the whole loop).
@@ -276,21 +278,59 @@ def objective(cand, geo, head_end, turn, w_theta, w_r, r_d, w_orient, theta_d, w
 
 
 @njit(cache=True)
+def guard_chance(cover, head_y, hand_a_y, hand_b_y, guard):
+    """Chance that a raised guard stops a strike whose line it covers with chance ``cover``.
+
+    ``guard`` is ``(effectiveness, full gap, no gap, landing limit)``: with the higher hand
+    at most ``full gap`` metres below the head joint the guard is fully up (the chance is
+    ``cover``), from ``no gap`` down it is down (0), linear between.
+    """
+    gap = head_y - max(hand_a_y, hand_b_y)
+    return cover * min(max((guard[2] - gap) / (guard[2] - guard[1]), 0.0), 1.0)
+
+
+@njit(cache=True)
+def strike_outcome(speed, counter, chance, draw, guard):
+    """Effectiveness applied and damage of a strike, and its expected damage, m/s.
+
+    ``counter`` is the effectiveness of a counter that applies (0 when none); without one
+    the guard stops the strike when ``draw`` (uniform in [0, 1)) falls below its ``chance``,
+    taking off ``guard[0]``. The expected damage weighs both guard outcomes by the chance.
+    """
+    if counter > 0.0:
+        damage = speed * (1.0 - counter)
+        return counter, damage, damage
+    expected = speed * (1.0 - guard[0] * chance)
+    if draw < chance:
+        return guard[0], speed * (1.0 - guard[0]), expected
+    return 0.0, speed, expected
+
+
+@njit(cache=True)
 def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, opp_torso,
              opp_start, opp_end, opp_duration, opp_reacting, resolve, effectiveness, window,
-             opp_action, countered, body_radius, time_eps):
+             opp_action, countered, body_radius, time_eps, cover, opp_hand_y, opp_guard,
+             guard, draw):
     """The chooser's attacks against the target's known action.
 
     An impact before the target's action ends is resolved on this edge (when ``resolve``):
-    it touches when the effector is within ``body_radius`` of the target's body axis (and
-    the target is not in a reaction), and a counter (``countered``: the target is in a
-    defense with a counter matrix row) launched inside its window removes its
-    effectiveness. Returns ``(3, m)`` impact time (``inf``: none), damage (m/s, 0 when it
-    misses) and the counter effectiveness applied, and ``(2, m)`` resolved and lands.
+    it touches when the effector is within ``body_radius`` of the target's body axis, and a
+    counter (``countered``: the target is in a defense with a counter matrix row) launched
+    inside its window applies its effectiveness ``e``; without one, the target's raised
+    guard stops the strike with the chance :func:`guard_chance` gives its line's ``cover``
+    and the hands' heights ``opp_hand_y`` ``(K, 2)``, times ``opp_guard`` (1, or
+    ``guard[4]`` while the target attacks: one hand is busy), decided by ``draw``
+    (:func:`strike_outcome`). A target in a hit reaction (``opp_reacting``) covers up: the
+    strike is blocked with ``guard[5]`` and never starts another reaction. Only ``1 - e``
+    of the damage goes through; a touching strike lands when ``e`` is below ``guard[3]``
+    (the rest is a block or a dodge, without a hit reaction).
+    Returns ``(4, m)`` impact time (``inf``: none), damage (m/s, 0 when it reaches nothing),
+    the effectiveness applied and the expected damage, and ``(3, m)`` resolved, lands and
+    touches.
     """
     m = len(cand)
-    out = np.zeros((3, m))
-    flags = np.zeros((2, m), dtype=np.bool_)
+    out = np.zeros((4, m))
+    flags = np.zeros((3, m), dtype=np.bool_)
     offset = opp_start - t
     for i in range(m):
         a = cand[i]
@@ -308,29 +348,42 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
         touches = _segment_distance(fx, effector[a, 1], fz, opp_torso[k, 0, 0],
                                     opp_torso[k, 0, 1], opp_torso[k, 0, 2], opp_torso[k, 1, 0],
                                     opp_torso[k, 1, 1], opp_torso[k, 1, 2]) <= body_radius
-        effect = 0.0
+        counter = 0.0
         if countered and window[a, opp_action, 0] <= offset <= window[a, opp_action, 1]:
-            effect = effectiveness[a, opp_action]
-        strength = impact_speed[a] * (1.0 - effect)
-        if touches and not opp_reacting:
+            counter = effectiveness[a, opp_action]
+        if opp_reacting:
+            counter = max(counter, guard[5])
+        chance = 0.0
+        if cover[a] > 0.0 and opp_guard > 0.0:
+            chance = opp_guard * guard_chance(cover[a], opp_torso[k, 1, 1], opp_hand_y[k, 0],
+                                              opp_hand_y[k, 1], guard)
+        effect, strength, expected = strike_outcome(impact_speed[a], counter, chance, draw, guard)
+        out[2, i] = effect
+        flags[2, i] = touches
+        if touches:
             out[1, i] = strength
-            out[2, i] = effect
-            flags[1, i] = strength > 1e-9
+            out[3, i] = expected
+            flags[1, i] = effect < guard[3] and strength > 1e-9
     return out, flags
 
 
 @njit(cache=True)
 def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, effectiveness,
-                 window, attacker_action, countered, offset, impact, body_radius, time_eps):
+                 window, attacker_action, countered, offset, impact, body_radius, time_eps,
+                 cover, hand_y, kind, guard, draw):
     """An enemy's pending attack (impact at ``hit_t``, effector at ``fist`` ``(3,)``) against
     each candidate: resolved when the impact comes before the candidate ends, touching the
-    candidate's body axis at that instant, reduced by a counter launched at ``offset``
-    (defense launch minus attack launch) inside its window. Returns ``(2, m)`` damage (m/s)
-    and the counter effectiveness applied, and ``(2, m)`` resolved and lands.
+    candidate's body axis at that instant, countered by a candidate launched at ``offset``
+    (defense launch minus attack launch) inside its window, or meeting the raised guard of
+    a candidate (``kind``: at ``guard[4]`` of its chance while it attacks; hands' heights
+    ``hand_y`` ``(n, K, 2)``, the strike line's ``cover``, decided by ``draw``), as in
+    :func:`own_hits`; a chooser about to react (``can_be_hit`` false) covers up.
+    Returns ``(3, m)`` damage (m/s), the effectiveness applied and the expected damage, and
+    ``(3, m)`` resolved, lands and touches.
     """
     m = len(cand)
-    out = np.zeros((2, m))
-    flags = np.zeros((2, m), dtype=np.bool_)
+    out = np.zeros((3, m))
+    flags = np.zeros((3, m), dtype=np.bool_)
     for i in range(m):
         a = cand[i]
         dur = geo[DURATION, i]
@@ -345,14 +398,24 @@ def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, 
         tz = z0 + (-torso[a, k, 1, 0] * sin + torso[a, k, 1, 2] * cos)
         touches = _segment_distance(fist[0], fist[1], fist[2], hx, torso[a, k, 0, 1], hz,
                                     tx, torso[a, k, 1, 1], tz) <= body_radius
-        effect = 0.0
+        counter = 0.0
         if countered and window[attacker_action, a, 0] <= offset <= window[attacker_action, a, 1]:
-            effect = effectiveness[attacker_action, a]
-        strength = impact * (1.0 - effect)
-        if touches and can_be_hit:
+            counter = effectiveness[attacker_action, a]
+        if not can_be_hit:
+            counter = max(counter, guard[5])
+        chance = 0.0
+        if cover > 0.0 and kind[a] != REACTION_KIND:
+            chance = guard_chance(cover, torso[a, k, 1, 1], hand_y[a, k, 0], hand_y[a, k, 1],
+                                  guard)
+            if kind[a] == ATTACK_KIND:
+                chance = chance * guard[4]
+        effect, strength, expected = strike_outcome(impact, counter, chance, draw, guard)
+        out[1, i] = effect
+        flags[2, i] = touches
+        if touches:
             out[0, i] = strength
-            out[1, i] = effect
-            flags[1, i] = strength > 1e-9
+            out[2, i] = expected
+            flags[1, i] = effect < guard[3] and strength > 1e-9
     return out, flags
 
 

@@ -40,6 +40,7 @@ on this edge gives or receives. A leaf's value is the sum over its path (Eq. 5).
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +76,24 @@ KNOCKDOWN_HIT = 9.0
 """Impact damage from which the reaction is a knockdown, metres per second."""
 REPETITION_WINDOW = 10.0
 """Seconds over which repeated uses of an action count against it (control term)."""
+GUARD_EFFECTIVENESS = 0.7
+"""Share of a strike's damage a guard that stops it takes off (as a block's,
+``usdfight.analysis.counters.BLOCK_EFFECTIVENESS``)."""
+GUARD_FULL_GAP = 0.15
+"""Higher hand at most this far below the head joint: the guard is fully up, metres."""
+GUARD_NO_GAP = 0.35
+"""Higher hand this far below the head joint or lower: no guard at all, metres."""
+LANDS_BELOW = 0.5
+"""A strike lands (a hit, with a hit reaction) when a counter or guard takes off less than
+this share of its damage; from it on it is blocked or dodged."""
+GUARD_WHILE_ATTACKING = 0.7
+"""Share of its guard a fighter keeps while it throws an attack (one hand is busy)."""
+COVER_UP_EFFECTIVENESS = 1.0
+"""Share of a strike's damage a fighter in a hit reaction takes off by covering up: all of
+it, so a struck fighter recovers instead of being locked in reactions (the strike is a
+block)."""
+_GUARD = np.array([GUARD_EFFECTIVENESS, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW,
+                   GUARD_WHILE_ATTACKING, COVER_UP_EFFECTIVENESS])
 TIME_EPS = 1e-6
 """Two instants closer than this are simultaneous, seconds."""
 K = kernels.SAMPLES
@@ -93,6 +112,7 @@ _NEVER.flags.writeable = False
 
 ATTACK = KIND_CODES["attack"]
 DEFENSE = KIND_CODES["defense"]
+REACTION = KIND_CODES["reaction"]
 
 
 @dataclass(frozen=True)
@@ -118,6 +138,9 @@ class Avatar:
     reacting: bool = False
     """The current action is a forced reaction (or get-up): no strike lands until it ends,
     so a fighter who is hit recovers instead of being locked in reactions."""
+    hidden: bool = False
+    """Seen by the deciding fighter before it has perceived what the action is (see
+    :func:`perceived`): its body moves as it does, but it neither attacks nor defends."""
 
     def __getstate__(self):
         """Pickle the fields only, not the samples memo of :func:`_samples`."""
@@ -186,6 +209,8 @@ class Stats:
     out_of_reach: int = 0
     idle_defense: int = 0
     penetrating: int = 0
+    blind: int = 0
+    """Nodes whose chooser had not yet perceived an opponent's launch (one edge each)."""
     """Choices flagged by each pruning rule (a choice may be flagged by reach and by the idle
     defense rule; penetration is tested on the choices those two keep)."""
 
@@ -194,6 +219,79 @@ def _yaw_apply(heading, bx, bz):
     """World floor offset of body-frame (bx, bz) under ``heading`` (radians)."""
     cos, sin = np.cos(heading), np.sin(heading)
     return bx * cos + bz * sin, -bx * sin + bz * cos
+
+
+def perceived(ctx: Context, state: State, chooser: int, reaction_time: float) -> State:
+    """``state`` as ``chooser`` perceives it at its decision: opponents' launches of the last
+    ``reaction_time`` seconds are not yet known.
+
+    An opponent whose current action started less than ``reaction_time`` before the
+    chooser's decision (``state.avatars[chooser].end``) is seen as a :attr:`Avatar.hidden`
+    body: its motion is visible, but whether it attacks (its pending strike) or defends (its
+    counters) is not. A forced reaction to a hit is known
+    at once (the chooser saw the hit), and so is an action whose next action is forced.
+    With ``reaction_time`` 0 every fighter sees everything: the paper's perfect information,
+    which a chase keeps too (running is seen as it happens; nobody strikes or defends).
+    """
+    if reaction_time <= 0.0 or ctx.chase:
+        return state
+    now = state.avatars[chooser].end
+    avatars = list(state.avatars)
+    changed = False
+    for e in ctx.opponents[chooser]:
+        other = avatars[e]
+        if other.reacting or other.forced >= 0 or other.hidden:
+            continue
+        known = other.start + reaction_time
+        if now >= known - TIME_EPS:
+            continue
+        avatars[e] = Avatar(other.x, other.z, other.heading, other.action, other.start,
+                            other.end, checkpoint=other.checkpoint, hidden=True)
+        changed = True
+    if not changed:
+        return state
+    return State(tuple(avatars), state.uses, state.caught)
+
+
+def is_blind(ctx: Context, state: State, chooser: int) -> bool:
+    """Whether ``chooser``, deciding at its node, has not yet perceived an opponent's launch.
+
+    True when some opponent's current action started less than the chooser's reaction time
+    before the node, and is neither a forced reaction nor followed by one (see
+    :func:`perceived`).
+    """
+    reaction_time = ctx.styles[chooser].reaction_time
+    if reaction_time <= 0.0 or ctx.chase:
+        return False
+    now = state.avatars[chooser].end
+    for e in ctx.opponents[chooser]:
+        other = state.avatars[e]
+        if other.reacting or other.forced >= 0 or other.hidden:
+            continue
+        if now < other.start + reaction_time - TIME_EPS:
+            return True
+    return False
+
+
+def blind_edge(ctx: Context, state: State, chooser: int, root: int,
+               stats: Stats | None = None, prune: bool = True) -> Expansion:
+    """The one edge of a blind node: the chooser's best immediate choice as it perceives the
+    state, played in the true state.
+
+    A fighter that has not yet perceived what its opponent just launched acts on what it
+    saw (:func:`perceived`): its choice is the best edge value of an expansion of the
+    perceived state (highest for the root's team, lowest for the other, ties to the first
+    candidate), so it cannot depend on the hidden action; what the choice then does (the
+    hidden strike landing on it, its strike meeting a hidden defense) is the expansion of
+    that one candidate in the true state.
+    """
+    seen = expand(ctx, perceived(ctx, state, chooser, ctx.styles[chooser].reaction_time),
+                  chooser, root, stats=stats, prune=prune)
+    maximising = ctx.teams[chooser] == ctx.teams[root]
+    k = int(np.argmax(seen.value) if maximising else np.argmin(seen.value))
+    if stats is not None:
+        stats.blind += 1
+    return expand(ctx, state, chooser, root, candidates=seen.candidates[k:k + 1], prune=False)
 
 
 def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
@@ -298,9 +396,13 @@ class Expansion:
     own_damage: np.ndarray
     own_effect: np.ndarray
     """``(m,)`` counter effectiveness applied to the chooser's attack (0 when none)."""
+    own_touches: np.ndarray
+    """``(m,)`` whether the resolved attack reaches the target's body (else a miss)."""
+    own_cancelled: np.ndarray
+    """``(m,)`` whether an earlier landing hit on the chooser interrupts its attack."""
     incoming: list
-    """Per pending enemy attack: (attacker, hit time, resolved (m,), lands (m,), damage (m,),
-    effect (m,))."""
+    """Per pending enemy attack: [attacker, hit time, resolved (m,), lands (m,), damage (m,),
+    effect (m,), touches (m,), cancelled (m,), expected damage (m,)]."""
     caught: np.ndarray
     """``(m,)`` whether the chase ends on this edge."""
     catch_time: np.ndarray
@@ -308,15 +410,31 @@ class Expansion:
     """``(m,)`` aim turn of each candidate about the launch point, radians."""
 
 
+def outcome_draw(seed: int, attacker: str, target: str, hit_time: float) -> float:
+    """The uniform draw in [0, 1) that decides whether a guard stops a strike in the bout.
+
+    A hash of the shot seed, the two prim paths and the impact time (microseconds), so the
+    same strike gets the same draw whatever the order of evaluation or the worker.
+    """
+    key = f"{seed}:{attacker}:{target}:{round(hit_time * 1e6)}".encode()
+    return zlib.crc32(key) / 4294967296.0
+
+
 def expand(ctx: Context, state: State, chooser: int, root: int,
            candidates: np.ndarray | None = None, stats: Stats | None = None,
-           prune: bool = True, probe: bool = False) -> Expansion | None:
+           prune: bool = True, probe: bool = False,
+           outcome_seed: int | None = None) -> Expansion | None:
     """Evaluate every candidate action of ``chooser`` at its node (see module docstring).
 
     Given ``candidates`` are played as forced (unpruned) edges, unless ``probe``: then they
     are tested by the pruning rules as choices of a free node, and ``None`` is returned when
     any is flagged or the test depends on the other choices (an attack out of reach). The
     per-candidate loops are the compiled stages of :mod:`usdfight.plan.kernels`.
+
+    Guards: edge values weigh a strike's damage by the chance a guard stops it (its expected
+    damage), and the state below follows the likelier outcome (a draw of 0.5), as the search
+    cannot know the dice; with ``outcome_seed`` (the bout playing its one chosen candidate)
+    each strike's outcome is drawn by :func:`outcome_draw` instead.
     """
     me = state.avatars[chooser]
     table = ctx.tables[chooser]
@@ -403,15 +521,21 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     end = t + dur
     # (i) the chooser's attacks against the target's known action.
     counters = ctx.counters.get((chooser, target))
-    countered = opp_table.kind[opp.action] == DEFENSE and counters is not None
+    countered = opp_table.kind[opp.action] == DEFENSE and counters is not None and not opp.hidden
     matrix_e, matrix_w = (counters.effectiveness, counters.window) if counters is not None \
         else (_NO_MATRIX, _NO_WINDOW)
+    draw = 0.5
+    if outcome_seed is not None and m and table.kind[cand[0]] == ATTACK:
+        draw = outcome_draw(outcome_seed, ctx.paths[chooser], ctx.paths[target],
+                            t + float(table.hit_time[cand[0]]))
     own, own_flags = kernels.own_hits(
         cand, geo, striking, t, x0, z0, table.hit_time, table.effector_at_hit, table.impact_speed,
         opp_torso, opp.start, opp.end, opp_duration, opp.reacting, not state.caught, matrix_e,
-        matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS)
-    own_hit, own_damage, own_effect = own
-    own_resolved, own_lands = own_flags
+        matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS, table.guard_cover,
+        opp_table.hand_height[opp.action],
+        _guard_share(opp, opp_table), _GUARD, draw)
+    own_hit, own_damage, own_effect, own_expected = own
+    own_resolved, own_lands, own_touches = own_flags
     # (ii) enemies' pending attacks against the chooser's candidates.
     incoming = []
     for e in ctx.opponents[chooser]:
@@ -423,28 +547,37 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         matrix = ctx.counters.get((e, chooser))
         matrix_e, matrix_w = (matrix.effectiveness, matrix.window) if matrix is not None \
             else (_NO_MATRIX, _NO_WINDOW)
-        (damage, effect), (resolved, lands) = kernels.incoming_hit(
+        draw = 0.5 if outcome_seed is None else outcome_draw(
+            outcome_seed, ctx.paths[e], ctx.paths[chooser], float(other.hit))
+        (damage, effect, expected), (resolved, lands, touches) = kernels.incoming_hit(
             cand, geo, t, x0, z0, table.torso, fist, other.hit, not state.caught, me.forced < 0,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
-            float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS)
-        incoming.append([e, other.hit, resolved, lands, damage, effect])
-    # Who interrupts whom: the earlier landing hit cancels the later (ties: both land).
+            float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS,
+            float(otab.guard_cover[other.action]), table.hand_height, table.kind, _GUARD, draw)
+        incoming.append([e, other.hit, resolved, lands, damage, effect, touches, None, expected])
+    # Who interrupts whom: the earlier landing hit cancels the later (ties: both land); a
+    # blocked, dodged or missed strike interrupts nothing.
+    own_cancelled = np.zeros(m, dtype=bool)
     for entry in incoming:
-        e, hit_t, _, lands, damage, _ = entry
+        e, hit_t, _, lands, damage, _, _, _, expected = entry
         own_cancel = lands & (hit_t < own_hit - TIME_EPS)
         their_cancel = own_lands & (own_hit < hit_t - TIME_EPS) & (target == e)
+        own_cancelled |= own_cancel
         own_lands &= ~own_cancel
         own_damage = np.where(own_cancel, 0.0, own_damage)
+        own_expected = np.where(own_cancel, 0.0, own_expected)
         lands &= ~their_cancel
         entry[3] = lands
         entry[4] = np.where(their_cancel, 0.0, damage)
+        entry[7] = their_cancel
+        entry[8] = np.where(their_cancel, 0.0, expected)
         end = np.where(lands, np.minimum(end, hit_t), end)
     # Damage terms.
     opp_sign = 1.0 if ctx.teams[target] == ctx.teams[root] else -1.0
     kernels.add_damage_given(value, cand, table.range_code, RANGE_CODES["short"],
                              float(style.wd_plus_short), float(style.wd_plus_long), sign,
-                             opp_sign * ctx.styles[target].wd_minus, own_damage)
-    for e, _, _, lands, damage, _ in incoming:
+                             opp_sign * ctx.styles[target].wd_minus, own_expected)
+    for e, _, _, _, _, _, _, _, damage in incoming:
         e_sign = 1.0 if ctx.teams[e] == ctx.teams[root] else -1.0
         their_plus = damage_weights(ctx.styles[e], ctx.tables[e].range_code[other_action(state, e)])
         value = value + (e_sign * their_plus - sign * style.wd_minus) * damage
@@ -463,8 +596,21 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     return Expansion(chooser=chooser, time=t, candidates=cand, value=value,
                      launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
-                     own_effect=own_effect, incoming=incoming, caught=caught,
+                     own_effect=own_effect, own_touches=own_touches,
+                     own_cancelled=own_cancelled, incoming=incoming, caught=caught,
                      catch_time=catch_time, aim=aim)
+
+
+def _guard_share(avatar: Avatar, table: ActionTable) -> float:
+    """How much of its guard ``avatar`` holds in its action: none in a hit reaction (it covers
+    up instead), :data:`GUARD_WHILE_ATTACKING` in an attack, else all of it (a hidden action
+    shows its hands, not what it is)."""
+    if avatar.hidden:
+        return 1.0
+    kind = int(table.kind[avatar.action])
+    if kind == REACTION:
+        return 0.0
+    return GUARD_WHILE_ATTACKING if kind == ATTACK else 1.0
 
 
 def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x: float,
@@ -739,12 +885,16 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
                 if ctx.tables[target].actions[reaction].label == "knockdown":
                     events.append((hit_time, "knockdown", c, target, a, damage,
                                    tuple(point), tuple(velocity)))
-        elif exp.own_effect[k] > 0 and events is not None:
-            label = ctx.tables[target].actions[opp.action].label
-            kind = "dodge" if label in DODGE_LABELS else "block"
-            events.append((hit_time, kind, target, c, opp.action,
-                           float(exp.own_damage[k]), tuple(point), tuple(velocity)))
-    for e, hit_time, resolved, lands, damage, effect in exp.incoming:
+        elif events is not None:
+            kind = unlanded_kind(float(exp.own_effect[k]), bool(exp.own_touches[k]),
+                                 bool(exp.own_cancelled[k]),
+                                 ctx.tables[target].actions[opp.action].label)
+            if kind == "miss":
+                events.append((hit_time, kind, c, target, a, 0.0, tuple(point), tuple(velocity)))
+            elif kind is not None:
+                events.append((hit_time, kind, target, c, opp.action,
+                               float(exp.own_damage[k]), tuple(point), tuple(velocity)))
+    for e, hit_time, resolved, lands, damage, effect, touches, cancelled, _ in exp.incoming:
         if not resolved[k]:
             continue
         other = avatars[e]
@@ -767,10 +917,15 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
                 if table.actions[reaction].label == "knockdown":
                     events.append((hit_time, "knockdown", e, c, other.action, float(damage[k]),
                                    tuple(point), tuple(velocity)))
-        elif effect[k] > 0 and events is not None:
-            kind = "dodge" if table.actions[a].label in DODGE_LABELS else "block"
-            events.append((hit_time, kind, c, e, a, float(damage[k]), tuple(point),
-                           tuple(velocity)))
+        elif events is not None:
+            kind = unlanded_kind(float(effect[k]), bool(touches[k]), bool(cancelled[k]),
+                                 table.actions[a].label)
+            if kind == "miss":
+                events.append((hit_time, kind, e, c, other.action, 0.0, tuple(point),
+                               tuple(velocity)))
+            elif kind is not None:
+                events.append((hit_time, kind, c, e, a, float(damage[k]), tuple(point),
+                               tuple(velocity)))
     avatars[c] = me
     uses = list(state.uses)
     uses[c] = uses[c] + (a,)
@@ -780,6 +935,26 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         events.append((float(exp.catch_time[k]), "caught", chaser, runaway, -1, 0.0,
                        (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
     return State(tuple(avatars), tuple(uses), caught)
+
+
+def unlanded_kind(effect: float, touches: bool, cancelled: bool, defense_label: str):
+    """The event of a resolved strike that did not land: ``block``, ``dodge``, ``miss`` or None.
+
+    A strike interrupted by an earlier hit on its attacker is no event; one the target's
+    defense counters (``effect > 0``) is a dodge when the defense is one of
+    :data:`DODGE_LABELS` (whether or not the body was reached) and a block when it reached
+    the body; one that reached nothing is a miss; one that reached a target already in a hit
+    reaction is no event (that strike neither lands nor misses).
+    """
+    if cancelled:
+        return None
+    if effect > 0 and defense_label in DODGE_LABELS:
+        return "dodge"
+    if not touches:
+        return "miss"
+    if effect > 0:
+        return "block"
+    return None
 
 
 def next_chooser(ctx: Context, state: State, root: int) -> int:
@@ -834,6 +1009,11 @@ class Searcher:
             self.stats.leaves += 1
             return path
         chooser = next_chooser(self.ctx, state, self.root)
+        if is_blind(self.ctx, state, chooser):
+            exp = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
+            self.stats.nodes += 1
+            return self.minimax(child(self.ctx, state, exp, 0), depth - 1,
+                                float(path + exp.value[0]))
         exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
         self.stats.nodes += 1
         maximising = self._maximising(chooser)
@@ -856,6 +1036,14 @@ class Searcher:
             return path
         chooser = next_chooser(self.ctx, state, self.root)
         maximising = self._maximising(chooser)
+        if is_blind(self.ctx, state, chooser):
+            edge = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
+            self.stats.nodes += 1
+            value = float(path + edge.value[0])
+            if depth == 1:
+                self.stats.leaves += 1
+                return value
+            return self.alphabeta(child(self.ctx, state, edge, 0), depth - 1, alpha, beta, value)
         if exp is None:
             if depth == 1:
                 cut = self._killer_cut(state, chooser, maximising, alpha, beta, path)
@@ -968,7 +1156,8 @@ class Searcher:
             sub = child(self.ctx, state, exp, int(k))
             look = None
             estimate = float(values[k])
-            if not is_terminal(self.ctx, sub):
+            if not is_terminal(self.ctx, sub) and not is_blind(
+                    self.ctx, sub, next_chooser(self.ctx, sub, self.root)):
                 chooser = next_chooser(self.ctx, sub, self.root)
                 look = expand(self.ctx, sub, chooser, self.root, stats=self.stats,
                               prune=self.prune)
@@ -998,8 +1187,14 @@ class Searcher:
         if depth == 0 or is_terminal(self.ctx, state):
             return path
         chooser = next_chooser(self.ctx, state, self.root)
-        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
         maximising = self._maximising(chooser)
+        if is_blind(self.ctx, state, chooser):
+            edge = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
+            value = float(path + edge.value[0])
+            below = value if depth == 1 else self.tree(child(self.ctx, state, edge, 0), depth - 1,
+                                                       value)
+            return (maximising, [below], tree_value(below))
+        exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
         values = path + exp.value
         if depth == 1:
             children = [float(v) for v in values]
