@@ -538,14 +538,20 @@ def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[A
             "actions_by_kind": dict(sorted(by_kind.items())),
             "short_range_attacks": int(short_range),
             "long_range_attacks": int(long_range),
+            "attacks_thrown": int(by_kind["attack"]),
             "attacks_landed": sum(e.kind == "hit" for e in mine),
             "attacks_blocked": sum(e.kind == "block" for e in against),
             "attacks_dodged": sum(e.kind == "dodge" for e in against),
+            "attacks_missed": sum(e.kind == "miss" for e in mine),
             "blocks_made": sum(e.kind == "block" for e in mine),
             "dodges_made": sum(e.kind == "dodge" for e in mine),
+            "defenses_made": int(by_kind["defense"]),
             "knockdowns": sum(e.kind == "knockdown" for e in mine),
-            "damage_given": float(sum(e.damage for e in mine if e.kind == "hit")),
-            "damage_taken": float(sum(e.damage for e in against if e.kind == "hit")),
+            # A blocked strike's damage that goes through the guard counts, as in the objective.
+            "damage_given": float(sum(e.damage for e in mine if e.kind == "hit")
+                                  + sum(e.damage for e in against if e.kind == "block")),
+            "damage_taken": float(sum(e.damage for e in against if e.kind == "hit")
+                                  + sum(e.damage for e in mine if e.kind == "block")),
             "median_distance_m": float(np.median(distances)),
             "checkpoints_passed": int(state.avatars[i].checkpoint),
             "caught_at": float(caught[0].time) if caught and (

@@ -51,6 +51,8 @@ log = logging.getLogger(__name__)
 
 MAX_SEARCH_DEPTH = 8
 """Deepest search a style may ask for, plies; the benchmarks stop at 5."""
+MAX_REACTION_TIME = 1.0
+"""Longest reaction time a style may ask for, seconds (a fighter that slow cannot box)."""
 MAX_FLOOR_EXTENT_M = 100000.0
 """Farthest from the origin a fighter may start, metres (beyond it 32-bit USD points lose
 centimetres and the shot is surely mis-scaled)."""
@@ -354,6 +356,10 @@ def _checked_style(style: Style, style_path: str) -> Style:
         if not (math.isfinite(weight) and weight >= 0.0):
             raise BadInput(f"{style_path}: {STYLE_ATTRIBUTES[weight_field]} {weight} is not a finite "
                            "weight >= 0; use 0 to switch the term off")
+    if not (math.isfinite(style.reaction_time) and 0.0 <= style.reaction_time <= MAX_REACTION_TIME):
+        raise BadInput(f"{style_path}: fight:reactionTime {style.reaction_time} is not a number "
+                       f"from 0 to {MAX_REACTION_TIME:g} seconds; trained boxers react in about "
+                       "0.2 s, and 0 gives the paper's perfect information")
     if not (math.isfinite(style.temperature) and style.temperature >= 0.0):
         raise BadInput(f"{style_path}: fight:temperature {style.temperature} is not a finite "
                        "number >= 0; use 0 "

@@ -32,6 +32,7 @@ STYLE_ATTRIBUTES = {
     "w_rep": "fight:wRepeat",
     "depth": "fight:depth",
     "temperature": "fight:temperature",
+    "reaction_time": "fight:reactionTime",
 }
 """Style record field -> FightStyle attribute name."""
 

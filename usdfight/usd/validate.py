@@ -274,7 +274,8 @@ def _counters(stage: Usd.Stage) -> list[Problem]:
 def _styles(stage: Usd.Stage) -> list[Problem]:
     """Style weights and temperature are not negative; depth is at least 1."""
     problems = []
-    negatives = [STYLE_ATTRIBUTES[field] for field in WEIGHT_FIELDS] + ["fight:temperature"]
+    negatives = [STYLE_ATTRIBUTES[field] for field in WEIGHT_FIELDS] + ["fight:temperature",
+                                                                       "fight:reactionTime"]
     for prim in _fight_prims(stage, "FightStyle"):
         path = str(prim.GetPath())
         for name in negatives:
