@@ -87,7 +87,10 @@ def test_damage_totals_and_knockdown_state_carry_over(whole, windowed):
         assert carried["damage_taken"] > 0
         assert carried["knocked_down"] == state["knocked_down"]
     for motion in result.motions:
+        # Hits landed, and what went through the guard of blocked strikes.
         given = sum(e.damage for e in result.events if e.kind == "hit" and e.actor == motion.fighter)
+        given += sum(e.damage for e in result.events
+                     if e.kind == "block" and e.target == motion.fighter)
         assert result.stats["end_states"][motion.fighter]["damage_given"] == pytest.approx(given)
 
 

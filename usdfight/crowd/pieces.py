@@ -31,8 +31,9 @@ log = logging.getLogger(__name__)
 
 Solver = Callable[..., records.BoutResult]
 """``solve_bout(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
-initial_states=None, search_frames=None)``: ``stats["end_states"]`` of one window is passed
-as ``initial_states`` of the next (see :func:`usdfight.plan.solve_bout`)."""
+initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0)``:
+``stats["end_states"]`` of one window is passed as ``initial_states`` of the next (see
+:func:`usdfight.plan.solve_bout`)."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,9 @@ class GroupTask:
     search_frames: int | None = None
     """Frames left in the shot from the window start: how long the planner believes the
     bout lasts (its last decisions look past the window as one bout would)."""
+    shot_seed: int | None = None
+    """The shot's seed, from which the planner draws whether guards stop strikes (keyed by
+    shot time, so windowing does not change them); None: the group seed."""
 
 
 @dataclass(eq=False)
@@ -194,7 +198,8 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
         result = solver(list(task.fighters), libraries, count, task.fps, task.seed,
                         budget_nodes=task.budget_nodes,
                         initial_states=dict(task.initial_states) or None,
-                        search_frames=task.search_frames)
+                        search_frames=task.search_frames, outcome_seed=task.shot_seed,
+                        time_offset=window.start / task.fps)
         for motion in result.motions:
             lrot[motion.fighter] = np.asarray(motion.lrot, dtype=float)
             lpos[motion.fighter] = np.asarray(motion.lpos, dtype=float)

@@ -319,7 +319,8 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
             seed=group_seed(settings.seed, window.index, group.members),
             previous_pose={p: state.poses[p] for p in group.members if p in state.poses},
             engaged=group.engaged, initial_states=continued(group.members),
-            search_frames=settings.frame_count - window.start, **common))
+            search_frames=settings.frame_count - window.start, shot_seed=settings.seed,
+            **common))
     for path in grouping.idle:
         tasks.append(GroupTask(
             members=(path,),

@@ -322,7 +322,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                beam: int | None = DEFAULT_BEAM,
                decision_log: list | None = None, progress=None,
                initial_states: dict[str, dict] | None = None,
-               search_frames: int | None = None) -> BoutResult:
+               search_frames: int | None = None, outcome_seed: int | None = None,
+               time_offset: float = 0.0) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -357,9 +358,16 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     same frames at temperature 0 (tests/test_plan_bout.py); what differs is the first
     blend of the second window (the previous action is not replayed) and, at temperature
     above zero, the random draws (each bout seeds its generators afresh).
+
+    Whether a guard stops a strike is drawn from ``outcome_seed`` (default ``seed``) and the
+    strike's shot time, ``time_offset`` seconds plus the bout's own
+    (:func:`usdfight.plan.search.outcome_draw`): a crowd window passes the shot seed and its
+    start, so its strikes end as in one long bout.
     """
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
                        search_frames=search_frames)
+    ctx.time_offset = float(time_offset)
+    outcome_seed = seed if outcome_seed is None else outcome_seed
     tables = ctx.tables
     paths = ctx.paths
     horizon = (frame_count - 1) / fps if frame_count > 1 else 1.0 / fps
@@ -430,7 +438,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                 setattr(totals, name, getattr(totals, name) + getattr(searcher.stats, name))
         for c in choosers:
             exp = expand(ctx, state, c, root=c, candidates=np.array([choices[c]]), prune=False,
-                         outcome_seed=seed)
+                         outcome_seed=outcome_seed)
             forced = state.avatars[c].forced >= 0
             state = child(ctx, state, exp, 0, raw_events)
             me = state.avatars[c]

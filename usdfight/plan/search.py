@@ -181,6 +181,9 @@ class Context:
     frame (radians), measured when first needed."""
     reactions: dict = field(default_factory=dict)
     """Cache of :func:`reaction_terms` per action table."""
+    time_offset: float = 0.0
+    """Shot time of the bout's time 0, seconds: guard draws are keyed by shot time, so a
+    window of a crowd solve draws what one long bout draws."""
 
 
 @dataclass(frozen=True)
@@ -527,7 +530,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     draw = 0.5
     if outcome_seed is not None and m and table.kind[cand[0]] == ATTACK:
         draw = outcome_draw(outcome_seed, ctx.paths[chooser], ctx.paths[target],
-                            t + float(table.hit_time[cand[0]]))
+                            ctx.time_offset + (t + float(table.hit_time[cand[0]])))
     own, own_flags = kernels.own_hits(
         cand, geo, striking, t, x0, z0, table.hit_time, table.effector_at_hit, table.impact_speed,
         opp_torso, opp.start, opp.end, opp_duration, opp.reacting, not state.caught, matrix_e,
@@ -548,7 +551,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         matrix_e, matrix_w = (matrix.effectiveness, matrix.window) if matrix is not None \
             else (_NO_MATRIX, _NO_WINDOW)
         draw = 0.5 if outcome_seed is None else outcome_draw(
-            outcome_seed, ctx.paths[e], ctx.paths[chooser], float(other.hit))
+            outcome_seed, ctx.paths[e], ctx.paths[chooser], ctx.time_offset + float(other.hit))
         (damage, effect, expected), (resolved, lands, touches) = kernels.incoming_hit(
             cand, geo, t, x0, z0, table.torso, fist, other.hit, not state.caught, me.forced < 0,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
