@@ -34,7 +34,7 @@ ALL_LABELS = tuple(label for labels in LABELS_BY_KIND.values() for label in labe
 HEIGHTS = ("high", "middle", "low", "none")
 DIRECTIONS = ("left", "right", "middle", "upwards", "none")
 RANGES = ("short", "long", "none")
-EVENT_KINDS = ("launch", "hit", "block", "dodge", "knockdown", "caught")
+EVENT_KINDS = ("launch", "hit", "block", "dodge", "miss", "knockdown", "caught")
 COUNTER_SOURCES = ("automatic", "expert")
 
 
@@ -236,7 +236,13 @@ class Fighter:
 
 @dataclass(frozen=True)
 class Event:
-    """Something that happened in a solved shot."""
+    """Something that happened in a solved shot.
+
+    For a ``block`` or a ``dodge`` the actor is the defender, the target the attacker and
+    the action the defense; for a ``miss`` (an attack that reached nothing) the actor is the
+    attacker, the target the fighter it aimed at, the action the attack, the damage 0 and
+    the point where the striking segment was at the attack's hit time.
+    """
 
     time: float
     """Seconds from the start of the shot."""
@@ -251,7 +257,8 @@ class Event:
     damage: float = 0.0
     """Damage dealt (impact speed, m/s, scaled by counters)."""
     point: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Impact point in world space, metres."""
+    """Impact point in world space, metres (for a miss, where the effector was at the hit
+    time)."""
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Effector velocity at impact, metres per second."""
 
