@@ -16,7 +16,8 @@ from usdfight.synth.body import sample_skeleton
 from usdfight.usd.output import provenance_command, write_result
 from usdfight.usd.shot import FighterRig, ShotSetup
 from usdfight.usd.skel import up_axis_rotation
-from usdfight.usd.validate import usd_validation_problems
+from usdfight.usd.solved import _read_events as read_events
+from usdfight.usd.validate import usd_validation_problems, validate_stage
 
 TOLERANCE_M = 1e-4
 FIGHTERS = {"/Shot/Red": ((-0.6, 0.0), np.pi / 2), "/Shot/Blue": ((0.6, 0.0), -np.pi / 2)}
@@ -69,7 +70,10 @@ def author_shot(path, up_axis: str, metres_per_unit: float, fps: float, start: f
     return rigs
 
 
-def solve_into(folder, up_axis="Y", metres_per_unit=1.0, fps=30.0, start=1.0, frames=24):
+def solve_into(folder, up_axis="Y", metres_per_unit=1.0, fps=30.0, start=1.0, frames=24,
+               defenses=()):
+    """Write the two swinging fighters' solve; ``defenses`` are events added to its launch
+    and hit."""
     shot_path = folder / "shot.usda"
     end = start + frames - 1
     rigs = author_shot(shot_path, up_axis, metres_per_unit, fps, start, end)
@@ -79,7 +83,7 @@ def solve_into(folder, up_axis="Y", metres_per_unit=1.0, fps=30.0, start=1.0, fr
     motions = [swinging_motion(f, frames, fps) for f in FIGHTERS]
     events = [Event(0.2, "launch", "/Shot/Red", "/Shot/Blue", "a0001"),
               Event(0.5, "hit", "/Shot/Red", "/Shot/Blue", "a0001", 3.5, (0.1, 1.5, 0.0),
-                    (4.0, 0.0, 0.0))]
+                    (4.0, 0.0, 0.0)), *defenses]
     result = BoutResult(motions, events, fps, {"decisions": 4, "cpu_seconds": 0.123})
     out = folder / "out" / "shot_solved.usda"
     written = write_result(out, shot_path, setup, result,
@@ -169,6 +173,24 @@ def test_output_files_follow_the_design_layout(tmp_path):
     assert hit.GetAttribute("fight:time").Get() == pytest.approx(1.0 + 0.5 * 30.0)
     assert hit.GetRelationship("fight:target").GetTargets() == [Sdf.Path("/Shot/Blue")]
     assert hit.GetAttribute("fight:damage").Get() == pytest.approx(3.5)
+
+
+def test_blocks_dodges_and_misses_are_written_valid_and_read_back(tmp_path):
+    defenses = (Event(0.4, "block", "/Shot/Blue", "/Shot/Red", "a0002"),
+                Event(0.6, "dodge", "/Shot/Blue", "/Shot/Red", "a0003"),
+                Event(0.7, "miss", "/Shot/Red", "/Shot/Blue", "a0001", 0.0, (0.2, 1.4, 0.3),
+                      (5.0, 0.0, 0.0)))
+    out, _, _, _ = solve_into(tmp_path, "Z", 0.01, 24.0, 1001.0, defenses=defenses)
+    stage = Usd.Stage.Open(str(out))
+    assert validate_stage(stage) == []
+    events = read_events(stage, 1001.0, 24.0, "Z", 0.01)
+    assert [(e.kind, e.actor, e.target, e.action) for e in events[1:]] == [
+        ("block", "/Shot/Blue", "/Shot/Red", "a0002"), ("hit", "/Shot/Red", "/Shot/Blue", "a0001"),
+        ("dodge", "/Shot/Blue", "/Shot/Red", "a0003"), ("miss", "/Shot/Red", "/Shot/Blue", "a0001")]
+    miss = events[-1]
+    assert miss.time == pytest.approx(0.7) and miss.damage == 0.0
+    np.testing.assert_allclose(miss.point, (0.2, 1.4, 0.3), atol=1e-6)
+    np.testing.assert_allclose(miss.velocity, (5.0, 0.0, 0.0), atol=1e-5)
 
 
 def test_same_result_gives_identical_bytes_and_leaves_the_shot_untouched(tmp_path):
