@@ -3,7 +3,7 @@
 The scene is built once: one capsule mesh per fighter (coloured by team), a floor with a
 one-metre grid, blob contact shadows, optional text labels and pools of event bursts (a warm
 sphere where a hit lands, a cold one where a block stops a strike, a green ring where a strike
-passes a dodge).
+passes a dodge, grey speed lines trailing the fist of a strike that reached nothing).
 Each frame only swaps point and normal arrays, moves actors and sets colours, then reads the
 pixels back, so a 640x360 frame costs a few milliseconds of numpy plus one llvmpipe render.
 
@@ -54,7 +54,7 @@ TEAM_PALETTE = (
 """Saturated team colours (linear-ish RGB in [0, 1]), given to teams in order of appearance."""
 
 FLASH_SECONDS = 0.25
-"""How long a hit flash (and a block or dodge burst) lasts, seconds."""
+"""How long a hit flash (and a block, dodge or miss burst) lasts, seconds."""
 _FLASH_COLOUR = np.array([1.0, 0.97, 0.85])
 _FLASH_MIX = 0.35
 """Largest share of the flash colour mixed into a struck fighter (keeps its team hue)."""
@@ -66,20 +66,37 @@ class BurstStyle(NamedTuple):
     colour: tuple[float, float, float]
     """Unlit RGB in [0, 1]; pale tints, so none reads as a team colour."""
     shape: str
-    """``sphere`` or ``ring`` (a flat annulus turned to face the camera)."""
+    """``sphere``, ``ring`` (a flat annulus turned to face the camera) or ``streak`` (speed
+    lines in the camera's plane trailing the point against the strike's velocity)."""
     radius_m: tuple[float, float]
-    """Radius at the event frame and how much it grows as the burst fades, metres."""
+    """Radius (a streak's length) at the event frame and how much it grows as the burst
+    fades, metres."""
 
 
 BURST_STYLES = {
     "hit": BurstStyle((1.0, 0.95, 0.6), "sphere", (0.05, 0.12)),
     "block": BurstStyle((0.5, 0.82, 1.0), "sphere", (0.09, 0.06)),
     "dodge": BurstStyle((0.6, 1.0, 0.45), "ring", (0.10, 0.14)),
+    "miss": BurstStyle((0.92, 0.93, 0.95), "streak", (0.34, 0.14)),
 }
 """The event kinds that burst, and how: a hit lands (warm), a block stops the strike (cold),
-a dodge lets it pass (a ring around the point the strike went through)."""
+a dodge lets it pass (a ring around the point the strike went through), a miss swings
+through air (grey-white speed lines behind the fist, unsaturated so they read as no
+contact rather than as a team or a hit)."""
 _RING_INNER = 0.72
 """Inner radius of the dodge ring as a share of its outer radius."""
+_STREAK_LINES = ((0.0, 0.1, 1.0), (0.2, 0.25, 0.8), (-0.2, 0.25, 0.8))
+"""The miss streak's speed lines: offset across the strike, where the line starts behind
+the point and where it ends, shares of the streak's length (the middle line longest and
+nearest the fist)."""
+_STREAK_WIDTH = 0.08
+"""Half width of a speed line where it starts (it tapers to a point), share of its length."""
+_STREAK_TOWARD_CAMERA_M = 0.2
+"""How far in front of the point, toward the camera, the streak is drawn, metres: its lines
+trail back along the attacker's own arm, which would otherwise hide them."""
+_STREAK_SIDEWAYS = 0.2
+"""Below this share of the strike velocity in the camera's plane (a strike straight at or
+away from the camera, or no velocity) the streak lies along the screen's horizontal."""
 
 
 class Burst(NamedTuple):
@@ -91,6 +108,8 @@ class Burst(NamedTuple):
     """``(3,)`` the event's impact point, metres."""
     weight: float
     """1 on the event frame, falling to 0 after :data:`FLASH_SECONDS`."""
+    velocity: np.ndarray
+    """``(3,)`` the event's effector velocity, metres per second (orients a streak)."""
 
 
 _LABEL_LIFT_M = 0.45
@@ -154,7 +173,7 @@ class FrameAnnotations:
     flash: np.ndarray
     """``(fighters, F)`` flash weight in [0, 1] of a fighter struck recently."""
     bursts: list[list[Burst]]
-    """``[frame]`` the hit, block and dodge bursts showing."""
+    """``[frame]`` the hit, block, dodge and miss bursts showing."""
     labelled: np.ndarray
     """``(fighters, F)`` bool, whether a fighter's label is drawn: always for up to
     :data:`CROWD_LABELS` fighters; in bigger crowds only around its hits, given or taken."""
@@ -199,8 +218,10 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
                 flash[target, first:] = np.maximum(flash[target, first:], weight)
             if event.kind in BURST_STYLES:
                 point = np.asarray(event.point, dtype=float)
+                velocity = np.asarray(event.velocity, dtype=float)
                 for offset in np.flatnonzero(weight > 0):
-                    bursts[first + offset].append(Burst(event.kind, point, float(weight[offset])))
+                    bursts[first + offset].append(Burst(event.kind, point, float(weight[offset]),
+                                                        velocity))
     actions = []
     for launches in launch_frames:
         labels = [""] * frames
@@ -208,6 +229,34 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
             labels[start:stop] = [action] * max(0, min(stop, frames) - start)
         actions.append(labels)
     return FrameAnnotations(actions, damage_taken, flash, bursts, labelled)
+
+
+def _unit_burst_shape(shape: str) -> pv.PolyData:
+    """The unit-sized mesh of a :attr:`BurstStyle.shape`, in its own frame: a sphere of
+    radius 1; a ring of outer radius 1 in the xy plane; a streak of speed lines reaching to 1
+    along -x behind the origin (x is the strike's direction), in the xy plane."""
+    if shape == "sphere":
+        return pv.Icosphere(radius=1.0, nsub=1)
+    if shape == "ring":
+        return pv.Disc(inner=_RING_INNER, outer=1.0, normal=(0.0, 0.0, 1.0), c_res=32)
+    points, faces = [], []
+    for across, begin, end in _STREAK_LINES:
+        base = len(points)
+        points += [(-begin, across + _STREAK_WIDTH, 0.0), (-begin, across - _STREAK_WIDTH, 0.0),
+                   (-end, across, 0.0)]
+        faces += [3, base, base + 1, base + 2]
+    return pv.PolyData(np.array(points), faces=np.array(faces))
+
+
+def _streak_facing(velocity: np.ndarray, towards: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """``(3, 3)`` columns x, y, z of a streak's frame: x along ``velocity`` projected on the
+    camera's plane (``towards`` is the unit vector to the camera, ``right`` the screen's
+    horizontal), y across it in that plane, z to the camera."""
+    sideways = velocity - np.dot(velocity, towards) * towards
+    speed = float(np.linalg.norm(velocity))
+    along = sideways / float(np.linalg.norm(sideways)) \
+        if speed > 0 and np.linalg.norm(sideways) >= _STREAK_SIDEWAYS * speed else right
+    return np.stack([along, np.cross(towards, along), towards], axis=1)
 
 
 class FrameRenderer:
@@ -345,8 +394,7 @@ class FrameRenderer:
         for kind, style in BURST_STYLES.items():
             pool = max((sum(b.kind == kind for b in bursts) for bursts in self.annotations.bursts),
                        default=0)
-            shape = (pv.Icosphere(radius=1.0, nsub=1) if style.shape == "sphere" else
-                     pv.Disc(inner=_RING_INNER, outer=1.0, normal=(0.0, 0.0, 1.0), c_res=32))
+            shape = _unit_burst_shape(style.shape)
             self._burst_actors[kind] = []
             for _ in range(pool):
                 actor = self._plotter.add_mesh(shape, color=style.colour, lighting=False,
@@ -446,10 +494,15 @@ class FrameRenderer:
         for burst in self.annotations.bursts[frame]:
             actor = self._burst_actors[burst.kind][used[burst.kind]]
             used[burst.kind] += 1
-            start, growth = BURST_STYLES[burst.kind].radius_m
+            style = BURST_STYLES[burst.kind]
+            start, growth = style.radius_m
+            turned = _streak_facing(burst.velocity, towards, right) \
+                if style.shape == "streak" else facing
             matrix = np.eye(4)
-            matrix[:3, :3] = facing * (start + growth * (1.0 - burst.weight))
+            matrix[:3, :3] = turned * (start + growth * (1.0 - burst.weight))
             matrix[:3, 3] = burst.point
+            if style.shape == "streak":
+                matrix[:3, 3] += _STREAK_TOWARD_CAMERA_M * towards
             actor.user_matrix = matrix
             actor.GetProperty().SetOpacity(0.3 + 0.6 * burst.weight)
             actor.SetVisibility(True)
