@@ -36,6 +36,7 @@ def test_core_package_never_imports_pxr(package):
 
 
 def test_records_errors_and_fileio_never_import_pxr():
-    for name in ("records.py", "errors.py", "fileio.py", "jit.py", "__init__.py"):
+    for name in ("records.py", "errors.py", "fileio.py", "jit.py", "fightstats.py",
+                 "__init__.py"):
         modules = _imported_modules(REPO / "usdfight" / name)
         assert not [m for m in modules if m == "pxr" or m.startswith("pxr.")], name
