@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+
 import numpy as np
 import pytest
+from conftest import REPO
 
 from usdfight.analysis.joints import detect_joints
 from usdfight.fightstats import fighter_stats, longest_gap_s, pooled
@@ -119,3 +123,25 @@ def test_a_fighter_that_never_defends_goes_the_whole_bout_without_and_no_throw_h
     assert empty.thrown == 0 and np.isnan(empty.share(0)) and np.isnan(empty.thrown_per_minute)
     assert np.isnan(empty.median_distance_m)
 
+
+def test_the_fight_stats_benchmark_runs_quick_and_prints_the_targets(capsys, monkeypatch):
+    """``bench_fight_stats.py --quick --seconds 5`` (about 10 to 20 s on 2 cores)."""
+    spec = importlib.util.spec_from_file_location(
+        "bench_fight_stats", REPO / "benchmarks" / "bench_fight_stats.py")
+    bench = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, bench)  # its dataclass looks itself up there
+    spec.loader.exec_module(bench)
+    assert bench.main(["--quick", "--seconds", "5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {line.split(" | ")[0] + " | " + line.split(" | ")[1]: line.split(" | ")
+            for line in lines if line.startswith("| ") and line.count("|") == 13}
+    demo_red = rows["| demo | Red"]
+    assert demo_red[2] == "GeneralBoxer (GB)" and float(demo_red[3]) > 0
+    pool = next(cells for key, cells in rows.items() if key.startswith("| **pooled**"))
+    assert pool[2] == "General Boxer" and float(pool[3]) > 0
+    assert sum(row[2].endswith("(GB)") for row in rows.values()) == int(pool[1].split()[0])
+    verdicts = [line.rsplit(" | ", 1)[-1] for line in lines
+                if line.startswith("| ") and line.count("|") == 4 and "target" not in line]
+    assert len(verdicts) == 4
+    assert verdicts[-1] == "not tested (5 s bouts) |"
+    assert all(v in ("yes |", "no |") for v in verdicts[:3])
