@@ -176,8 +176,10 @@ def test_output_files_follow_the_design_layout(tmp_path):
 
 
 def test_blocks_dodges_and_misses_are_written_valid_and_read_back(tmp_path):
-    defenses = (Event(0.4, "block", "/Shot/Blue", "/Shot/Red", "a0002"),
-                Event(0.6, "dodge", "/Shot/Blue", "/Shot/Red", "a0003"),
+    defenses = (Event(0.4, "block", "/Shot/Blue", "/Shot/Red", "a0002", 1.5, attack="a0001",
+                      effectiveness=0.7),
+                Event(0.6, "dodge", "/Shot/Blue", "/Shot/Red", "a0003", attack="a0001",
+                      effectiveness=1.0),
                 Event(0.7, "miss", "/Shot/Red", "/Shot/Blue", "a0001", 0.0, (0.2, 1.4, 0.3),
                       (5.0, 0.0, 0.0)))
     out, _, _, _ = solve_into(tmp_path, "Z", 0.01, 24.0, 1001.0, defenses=defenses)
@@ -187,6 +189,9 @@ def test_blocks_dodges_and_misses_are_written_valid_and_read_back(tmp_path):
     assert [(e.kind, e.actor, e.target, e.action) for e in events[1:]] == [
         ("block", "/Shot/Blue", "/Shot/Red", "a0002"), ("hit", "/Shot/Red", "/Shot/Blue", "a0001"),
         ("dodge", "/Shot/Blue", "/Shot/Red", "a0003"), ("miss", "/Shot/Red", "/Shot/Blue", "a0001")]
+    # A block and a dodge name the attack they stopped and how much of it.
+    assert [(e.attack, e.effectiveness) for e in events[1:] if e.kind in ("block", "dodge")] == [
+        ("a0001", pytest.approx(0.7)), ("a0001", 1.0)]
     miss = events[-1]
     assert miss.time == pytest.approx(0.7) and miss.damage == 0.0
     np.testing.assert_allclose(miss.point, (0.2, 1.4, 0.3), atol=1e-6)

@@ -112,8 +112,9 @@ def test_a_defense_launched_on_anticipation_blocks_an_attack_thrown_blind_into_i
     events: list = []
     child(ctx, state, true, 0, events)
     assert [e[1] for e in events] == ["launch", "block"]
-    _, _, actor, target, action, damage, _, _ = events[1]
+    _, _, actor, target, action, damage, _, _, attack, effectiveness = events[1]
     assert (actor, target, action, damage) == (1, 0, block, 0.0)
+    assert (attack, effectiveness) == (straight, 1.0)
 
 
 def test_a_dodge_makes_the_strike_reach_nothing():

@@ -264,6 +264,11 @@ class Event:
     time)."""
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Effector velocity at impact, metres per second."""
+    attack: str = ""
+    """For a ``block`` or a ``dodge``: name of the attack it stopped (the attacker's action)."""
+    effectiveness: float = 0.0
+    """For a ``block`` or a ``dodge``: share of the strike's damage taken off (by the
+    defense's counter row, the guard, or covering up in a hit reaction)."""
 
 
 @dataclass(frozen=True)

@@ -393,7 +393,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         carried_events.extend(Event(time=round(float(e["time"]), 9), kind=e["kind"],
                                     actor=fighter.path, target=e["target"], action=e["action"],
                                     damage=float(e["damage"]), point=tuple(e["point"]),
-                                    velocity=tuple(e["velocity"]))
+                                    velocity=tuple(e["velocity"]),
+                                    attack=e.get("attack", ""),
+                                    effectiveness=float(e.get("effectiveness", 0.0)))
                               for e in initial.get("pending_events", ()))
     raw_events: list[tuple] = []
     launches: list[list[Launch]] = [[] for _ in fighters]
@@ -493,7 +495,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                   float(initial.get("damage_taken", 0.0)) + motion.summary["damage_taken"])
         carried = [{"time": e.time - horizon, "kind": e.kind, "target": e.target,
                     "action": e.action, "damage": e.damage, "point": list(e.point),
-                    "velocity": list(e.velocity)}
+                    "velocity": list(e.velocity), "attack": e.attack,
+                    "effectiveness": e.effectiveness}
                    for e in later if e.actor == paths[i]]
         end_states[paths[i]] = _end_state(tables[i], state.avatars[i], horizon, fps, paths,
                                           history[i], carried, damage)
@@ -505,16 +508,19 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
 def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:
     """Event records from the search's tuples, inside the bout, sorted by time then actor."""
     out = []
-    for time, kind, actor, target, action, damage, point, velocity in raw:
+    for time, kind, actor, target, action, damage, point, velocity, *stopped in raw:
         if time > horizon + TIME_EPS:
             continue
+        attack, effectiveness = stopped if stopped else (-1, 0.0)
         table = ctx.tables[actor] if kind in ("launch", "hit", "block", "dodge", "miss", "knockdown") \
             else None
         name = table.actions[action].name if (table is not None and action >= 0) else ""
         out.append(Event(time=round(float(time), 9), kind=kind, actor=ctx.paths[actor],
                          target=ctx.paths[target] if target >= 0 else "", action=name,
                          damage=float(damage), point=tuple(float(v) for v in point),
-                         velocity=tuple(float(v) for v in velocity)))
+                         velocity=tuple(float(v) for v in velocity),
+                         attack=ctx.tables[target].actions[attack].name if attack >= 0 else "",
+                         effectiveness=float(effectiveness)))
     out.sort(key=lambda e: (e.time, e.actor, e.kind))
     return out
 

@@ -26,10 +26,44 @@ nearest chaser). In a chase (some avatar cannot score by hitting) attacks are pl
 a chaser's hand within :data:`CATCH_DISTANCE` of the runaway's torso axis catches it, which
 ends the chase.
 
-Hits are tested on the kinematic motion: an attack lands when its effector at the hit time
-is within :data:`BODY_RADIUS` of the opponent's hips-to-head axis, unless the opponent is in
-a defense that the counter matrix says counters it at that launch offset; the damage that
-still lands is scaled by ``1 - effectiveness`` (a block or dodge when it reaches zero).
+Hits are tested on the kinematic motion: a strike reaches the opponent when its effector
+at the hit time is within :data:`BODY_RADIUS` of the opponent's hips-to-head axis (else it
+is a ``miss``). It is stopped when the opponent is in a defense that the counter matrix says
+counters it at that launch offset (a ``dodge`` for the dodging labels, a ``block`` for the
+others), or by the opponent's guard (below); a stopped strike lets ``1 - effectiveness`` of
+its damage through and starts no hit reaction, one that is not stopped is a ``hit``.
+
+**The opponent model (issue 14).** With the paper's perfect information a min-max attacker
+never throws a punch its opponent's best reply would block, and never one that would miss,
+so its fights have no defense. Three mechanisms, measured by
+``benchmarks/bench_fight_stats.py``, make defense part of the game:
+
+- *Reaction time* (:attr:`usdfight.records.Style.reaction_time`, ``fight:reactionTime``,
+  default 0.2 s: trained boxers' simple reaction times are about 0.15 to 0.25 s). A fighter
+  deciding less than its reaction time after an opponent's launch has not perceived what
+  that action is: it sees the body move, but not the strike coming nor the defense raised
+  (:func:`perceived`). The bout searches each decision from the perceived state and plays
+  the choice in the true one, so a defense launched on anticipation blocks an attack thrown
+  blind into it, and a strike launched just before the defender decides lands unless the
+  defender anticipated it. Inside the tree the same holds at every node: a chooser that has
+  not perceived an opponent's launch acts on what it saw, its best immediate choice in the
+  perceived state (:func:`blind_edge`), so a blind node has one edge and the searching
+  fighter values anticipation and commitment (an attack cannot be called back; a defense
+  protects over its interval whether or not the attack comes). With ``reaction_time`` 0
+  this is the paper's perfect-information search, which a chase always keeps.
+- *The guard as a state*: a fighter that is not in a hit reaction holds a guard as high as
+  its hands are (:func:`usdfight.plan.kernels.guard_chance`: fully up with the higher hand
+  within :data:`GUARD_FULL_GAP` of the head joint, down from :data:`GUARD_NO_GAP`; at
+  :data:`GUARD_WHILE_ATTACKING` of it while throwing). It stops a strike with a chance
+  that depends on where the strike arrives (:data:`usdfight.plan.features.GUARD_COVER`:
+  jabs and straights come down the middle into the gloves, hooks round them, uppercuts
+  under them), taking off :data:`GUARD_EFFECTIVENESS` of its damage. The search weighs a
+  strike's damage by that chance (its expected damage) and follows the likelier outcome;
+  the bout draws it from the shot seed and the strike (:func:`outcome_draw`), so the same
+  shot and seed give the same fight whatever the workers or windows.
+- *Covering up*: a fighter in a hit reaction covers up (:data:`COVER_UP_EFFECTIVENESS`), so
+  a follow-up strike is a block and a struck fighter recovers instead of being locked in
+  reactions.
 
 Edge value (paper Eq. 4): ``f_z = sum of J over the root's team - sum over the other team``
 where, for the edge's chooser, J is its full objective for the chosen action
@@ -845,7 +879,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
     """The state after the chooser launches candidate ``k`` of ``exp``.
 
     With ``events`` a list, appends (time, kind, actor, target, action index, damage, point,
-    velocity) tuples for the bout's timeline.
+    velocity) tuples for the bout's timeline; a block's or a dodge's also carries the index of
+    the attack it stopped (in the target's table) and the effectiveness applied.
     """
     c = exp.chooser
     table = ctx.tables[c]
@@ -896,7 +931,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
                 events.append((hit_time, kind, c, target, a, 0.0, tuple(point), tuple(velocity)))
             elif kind is not None:
                 events.append((hit_time, kind, target, c, opp.action,
-                               float(exp.own_damage[k]), tuple(point), tuple(velocity)))
+                               float(exp.own_damage[k]), tuple(point), tuple(velocity), a,
+                               float(exp.own_effect[k])))
     for e, hit_time, resolved, lands, damage, effect, touches, cancelled, _ in exp.incoming:
         if not resolved[k]:
             continue
@@ -928,7 +964,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
                                tuple(velocity)))
             elif kind is not None:
                 events.append((hit_time, kind, c, e, a, float(damage[k]), tuple(point),
-                               tuple(velocity)))
+                               tuple(velocity), other.action, float(effect[k])))
     avatars[c] = me
     uses = list(state.uses)
     uses[c] = uses[c] + (a,)

@@ -188,6 +188,10 @@ def events_layer(setup: ShotSetup, events: list[Event]) -> Sdf.Layer:
         _uniform(spec, "fight:kind", Sdf.ValueTypeNames.Token, event.kind)
         _uniform(spec, "fight:action", Sdf.ValueTypeNames.String, event.action)
         _uniform(spec, "fight:damage", Sdf.ValueTypeNames.Float, float(event.damage))
+        if event.kind in ("block", "dodge"):
+            _uniform(spec, "fight:attack", Sdf.ValueTypeNames.String, event.attack)
+            _uniform(spec, "fight:effectiveness", Sdf.ValueTypeNames.Float,
+                     float(event.effectiveness))
         point = quat_apply(up, np.asarray(event.point, dtype=float)) / setup.metres_per_unit
         velocity = quat_apply(up, np.asarray(event.velocity, dtype=float)) / setup.metres_per_unit
         _uniform(spec, "fight:impactPoint", Sdf.ValueTypeNames.Point3f, Gf.Vec3f(*point.tolist()))

@@ -195,7 +195,9 @@ def _read_events(stage: Usd.Stage, first_time_code: float, time_codes_per_second
             actor=str(actors[0]) if actors else "", target=str(targets[0]) if targets else "",
             action=str(attribute_value(prim, "fight:action", "")),
             damage=float(attribute_value(prim, "fight:damage", 0.0)),
-            point=tuple(point.tolist()), velocity=tuple(velocity.tolist())))
+            point=tuple(point.tolist()), velocity=tuple(velocity.tolist()),
+            attack=str(attribute_value(prim, "fight:attack", "")),
+            effectiveness=float(attribute_value(prim, "fight:effectiveness", 0.0))))
     events.sort(key=lambda e: (e.time, e.actor))
     return events
 
