@@ -207,7 +207,9 @@ def _continued_avatar(table: ActionTable, fighter: Fighter, initial: dict,
                   target=paths.index(target) if target in paths else -1,
                   forced=-1 if not forced else _action_index(table, forced[0], forced[1], fighter),
                   checkpoint=int(initial.get("checkpoint", 0)),
-                  reacting=bool(initial.get("reacting", False)))
+                  reacting=bool(initial.get("reacting", False)),
+                  covered_until=-math.inf if initial.get("covered") is None
+                  else float(initial["covered"]))
 
 
 def _end_state(table: ActionTable, avatar: Avatar, horizon: float, fps: float, paths: list[str],
@@ -233,6 +235,8 @@ def _end_state(table: ActionTable, avatar: Avatar, horizon: float, fps: float, p
         "target": paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
         "forced": forced,
         "reacting": bool(avatar.reacting),
+        "covered": None if avatar.covered_until <= horizon else float(avatar.covered_until
+                                                                      - horizon),
         "knocked_down": table.actions[avatar.action].label in reacting_labels,
         "checkpoint": int(avatar.checkpoint),
         "damage_given": float(damage[0]),
@@ -344,7 +348,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     short when a hit interrupts it), its hips ``position`` (x, z) and ``heading`` there, a
     still unresolved impact (``pending_hit`` seconds from the last frame, ``target`` path),
     the ``forced`` next action ([name, library] of a reaction or get-up, or None),
-    ``reacting`` and ``knocked_down`` flags, the path ``checkpoint`` index, ``damage_given``
+    ``reacting`` and ``knocked_down`` flags, how long it still ``covered`` up after a hit
+    reaction (seconds from the last frame, or None), the path ``checkpoint`` index, ``damage_given``
     and ``damage_taken`` so far (this bout plus any initial state), the ``launches`` of the
     last 10 s ([name, library, seconds from the last frame], negative) and the
     ``pending_events`` resolved in this bout but falling after its last frame. Passing that

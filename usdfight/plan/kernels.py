@@ -308,7 +308,8 @@ def strike_outcome(speed, counter, chance, draw, guard):
 
 @njit(cache=True)
 def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, opp_torso,
-             opp_start, opp_end, opp_duration, opp_reacting, resolve, effectiveness, window,
+             opp_start, opp_end, opp_duration, opp_reacting, opp_covered_until, resolve,
+             effectiveness, window,
              opp_action, countered, body_radius, time_eps, cover, opp_hand_y, opp_guard,
              guard, draw):
     """The chooser's attacks against the target's known action.
@@ -320,8 +321,9 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
     guard stops the strike with the chance :func:`guard_chance` gives its line's ``cover``
     and the hands' heights ``opp_hand_y`` ``(K, 2)``, times ``opp_guard`` (1, or
     ``guard[4]`` while the target attacks: one hand is busy), decided by ``draw``
-    (:func:`strike_outcome`). A target in a hit reaction (``opp_reacting``) covers up: the
-    strike is blocked with ``guard[5]`` and never starts another reaction. Only ``1 - e``
+    (:func:`strike_outcome`). A target in a hit reaction (``opp_reacting``), or just out of
+    one (before ``opp_covered_until``), covers up: the strike is blocked with ``guard[5]``
+    and never starts another reaction. Only ``1 - e``
     of the damage goes through; a touching strike lands when ``e`` is below ``guard[3]``
     (the rest is a block or a dodge, without a hit reaction).
     Returns ``(4, m)`` impact time (``inf``: none), damage (m/s, 0 when it reaches nothing),
@@ -351,7 +353,7 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
         counter = 0.0
         if countered and window[a, opp_action, 0] <= offset <= window[a, opp_action, 1]:
             counter = effectiveness[a, opp_action]
-        if opp_reacting:
+        if opp_reacting or out[0, i] < opp_covered_until:
             counter = max(counter, guard[5])
         chance = 0.0
         if cover[a] > 0.0 and opp_guard > 0.0:
@@ -368,7 +370,8 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
 
 
 @njit(cache=True)
-def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, effectiveness,
+def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, covered_until,
+                 effectiveness,
                  window, attacker_action, countered, offset, impact, body_radius, time_eps,
                  cover, hand_y, kind, guard, draw):
     """An enemy's pending attack (impact at ``hit_t``, effector at ``fist`` ``(3,)``) against
@@ -377,7 +380,8 @@ def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, 
     (defense launch minus attack launch) inside its window, or meeting the raised guard of
     a candidate (``kind``: at ``guard[4]`` of its chance while it attacks; hands' heights
     ``hand_y`` ``(n, K, 2)``, the strike line's ``cover``, decided by ``draw``), as in
-    :func:`own_hits`; a chooser about to react (``can_be_hit`` false) covers up.
+    :func:`own_hits`; a chooser about to react (``can_be_hit`` false) or just out of a
+    reaction (the strike arrives before ``covered_until``) covers up.
     Returns ``(3, m)`` damage (m/s), the effectiveness applied and the expected damage, and
     ``(3, m)`` resolved, lands and touches.
     """
@@ -401,7 +405,7 @@ def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, 
         counter = 0.0
         if countered and window[attacker_action, a, 0] <= offset <= window[attacker_action, a, 1]:
             counter = effectiveness[attacker_action, a]
-        if not can_be_hit:
+        if not can_be_hit or hit_t < covered_until:
             counter = max(counter, guard[5])
         chance = 0.0
         if cover > 0.0 and kind[a] != REACTION_KIND:

@@ -73,6 +73,7 @@ on this edge gives or receives. A leaf's value is the sum over its path (Eq. 5).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 from dataclasses import dataclass, field
@@ -175,6 +176,11 @@ class Avatar:
     hidden: bool = False
     """Seen by the deciding fighter before it has perceived what the action is (see
     :func:`perceived`): its body moves as it does, but it neither attacks nor defends."""
+    covered_until: float = -math.inf
+    """After a hit reaction the fighter keeps covering up for its reaction time, while it
+    takes in what the opponent is doing: strikes arriving before this time are blocked
+    (seconds). Without it a strike timed to land as a reaction ends would find a fighter
+    that cannot yet have seen it coming, and lock it in reactions."""
 
     def __getstate__(self):
         """Pickle the fields only, not the samples memo of :func:`_samples`."""
@@ -283,7 +289,8 @@ def perceived(ctx: Context, state: State, chooser: int, reaction_time: float) ->
         if now >= known - TIME_EPS:
             continue
         avatars[e] = Avatar(other.x, other.z, other.heading, other.action, other.start,
-                            other.end, checkpoint=other.checkpoint, hidden=True)
+                            other.end, checkpoint=other.checkpoint, hidden=True,
+                            covered_until=other.covered_until)
         changed = True
     if not changed:
         return state
@@ -567,7 +574,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                             ctx.time_offset + (t + float(table.hit_time[cand[0]])))
     own, own_flags = kernels.own_hits(
         cand, geo, striking, t, x0, z0, table.hit_time, table.effector_at_hit, table.impact_speed,
-        opp_torso, opp.start, opp.end, opp_duration, opp.reacting, not state.caught, matrix_e,
+        opp_torso, opp.start, opp.end, opp_duration, opp.reacting, opp.covered_until,
+        not state.caught, matrix_e,
         matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS, table.guard_cover,
         opp_table.hand_height[opp.action],
         _guard_share(opp, opp_table), _GUARD, draw)
@@ -588,6 +596,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             outcome_seed, ctx.paths[e], ctx.paths[chooser], ctx.time_offset + float(other.hit))
         (damage, effect, expected), (resolved, lands, touches) = kernels.incoming_hit(
             cand, geo, t, x0, z0, table.torso, fist, other.hit, not state.caught, me.forced < 0,
+            t + style.reaction_time if me.reacting else me.covered_until,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
             float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS,
             float(otab.guard_cover[other.action]), table.hand_height, table.kind, _GUARD, draw)
@@ -900,8 +909,10 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
     forced_next = table.get_up if (table.actions[a].label == "knockdown" and table.get_up >= 0) \
         else -1
     pending = float(exp.own_hit[k]) if not exp.own_resolved[k] else math.inf
+    covered = t + ctx.styles[c].reaction_time if me_old.reacting else me_old.covered_until
     me = Avatar(x0, z0, h0, a, t, float(exp.end[k]), hit=pending, target=exp.target,
-                forced=forced_next, checkpoint=checkpoint, reacting=me_old.forced >= 0)
+                forced=forced_next, checkpoint=checkpoint, reacting=me_old.forced >= 0,
+                covered_until=covered)
     if events is not None:
         events.append((t, "launch", c, -1, a, 0.0, (x0, 0.0, z0), (0.0, 0.0, 0.0)))
     target = exp.target
@@ -915,9 +926,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
             hips, head = torso_at(ctx.tables[target], opp, hit_time)
             reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head,
                                        reaction_terms(ctx, ctx.tables[target]))
-            avatars[target] = Avatar(opp.x, opp.z, opp.heading, opp.action, opp.start, hit_time,
-                                     hit=math.inf, target=opp.target, forced=reaction,
-                                     checkpoint=opp.checkpoint, reacting=opp.reacting)
+            avatars[target] = dataclasses.replace(opp, end=hit_time, hit=math.inf,
+                                                  forced=reaction)
             if events is not None:
                 events.append((hit_time, "hit", c, target, a, damage, tuple(point), tuple(velocity)))
                 if ctx.tables[target].actions[reaction].label == "knockdown":
@@ -940,16 +950,12 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         otab = ctx.tables[e]
         point = _world_from(otab.effector_at_hit[other.action], other.x, other.z, other.heading)
         velocity = _world_from(otab.velocity_at_hit[other.action], 0.0, 0.0, other.heading)
-        avatars[e] = Avatar(other.x, other.z, other.heading, other.action, other.start, other.end,
-                            hit=math.inf, target=other.target, forced=other.forced,
-                            checkpoint=other.checkpoint, reacting=other.reacting)
+        avatars[e] = dataclasses.replace(other, hit=math.inf)
         if lands[k]:
             hips, head = torso_at(table, me, hit_time)
             reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head,
                                        reaction_terms(ctx, table))
-            me = Avatar(me.x, me.z, me.heading, me.action, me.start, hit_time, hit=math.inf,
-                        target=me.target, forced=reaction, checkpoint=me.checkpoint,
-                        reacting=me.reacting)
+            me = dataclasses.replace(me, end=hit_time, hit=math.inf, forced=reaction)
             if events is not None:
                 events.append((hit_time, "hit", e, c, other.action, float(damage[k]),
                                tuple(point), tuple(velocity)))
