@@ -5,7 +5,7 @@ module docstring): a defender that perceives an attack in time blocks it and one
 is hit; a defense launched on anticipation blocks an attack thrown blind into it; a dodge
 makes the strike reach nothing; a strike at a target that stepped away is a miss; a raised
 guard stops a strike when the draw falls below its chance. Alpha-beta still equals plain
-min-max with blind nodes in the tree.
+min-max searching perceived states.
 """
 
 from __future__ import annotations
@@ -23,10 +23,8 @@ from usdfight.plan.search import (
     Searcher,
     State,
     best_index,
-    blind_edge,
     child,
     expand,
-    is_blind,
     next_chooser,
     outcome_draw,
     perceived,
@@ -74,7 +72,7 @@ def test_a_defender_that_perceives_the_attack_in_time_blocks_and_one_that_cannot
         ctx = context_with(reaction_a=reaction)
         state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
                        straight_launched(ctx, 0.1)), ((), ()))
-        assert is_blind(ctx, state, 0) == (reaction > 0.1)
+        assert perceived(ctx, state, 0, reaction).avatars[1].hidden == (reaction > 0.1)
         choice, kinds = decide_and_play(ctx, state, 0)
         assert expected in kinds, (reaction, ctx.tables[0].actions[choice].label, kinds)
         if expected == "block":
@@ -179,25 +177,17 @@ def test_the_guard_draw_depends_only_on_the_strike():
     assert len({outcome_draw(7, "/Shot/A", "/Shot/B", t / 10) for t in range(50)}) == 50
 
 
-def test_a_blind_node_has_one_edge_chosen_on_what_the_chooser_saw():
-    ctx = context_with()
-    state = State((Avatar(0.0, 0.0, 0.0, 0, -0.5, 0.0, target=1),
-                   straight_launched(ctx, 0.1)), ((), ()))
-    edge = blind_edge(ctx, state, 0, 0)
-    seen = expand(ctx, perceived(ctx, state, 0, 0.2), 0, 0)
-    assert len(edge.candidates) == 1
-    assert edge.candidates[0] == seen.candidates[int(np.argmax(seen.value))]
-
-
 def test_alphabeta_matches_plain_minimax_with_reaction_times():
     ctx = context_with()
     rng = np.random.default_rng(17)
-    blind = differences = 0
+    hidden = differences = 0
     for trial in range(100):
         state = random_state(ctx, rng)
         depth = 2 + trial % 2
         root = next_chooser(ctx, state, 0)
-        state = perceived(ctx, state, root, 0.2)
+        seen = perceived(ctx, state, root, 0.2)
+        hidden += seen is not state
+        state = seen
         plain = Searcher(ctx, root)
         exp_plain, values_plain = plain.root_values(state, depth, exact=False,
                                                     use_alphabeta=False)
@@ -207,6 +197,5 @@ def test_alphabeta_matches_plain_minimax_with_reaction_times():
             exp_fast.candidates[best_index(exp_fast, values_fast)]
         assert values_plain.max() == values_fast.max()
         assert fast.stats.leaves <= plain.stats.leaves
-        blind += plain.stats.blind > 0
         differences += fast.stats.leaves < plain.stats.leaves
-    assert blind > 20 and differences > 20
+    assert hidden > 10 and differences > 50

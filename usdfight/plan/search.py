@@ -45,12 +45,15 @@ so its fights have no defense. Three mechanisms, measured by
   (:func:`perceived`). The bout searches each decision from the perceived state and plays
   the choice in the true one, so a defense launched on anticipation blocks an attack thrown
   blind into it, and a strike launched just before the defender decides lands unless the
-  defender anticipated it. Inside the tree the same holds at every node: a chooser that has
-  not perceived an opponent's launch acts on what it saw, its best immediate choice in the
-  perceived state (:func:`blind_edge`), so a blind node has one edge and the searching
-  fighter values anticipation and commitment (an attack cannot be called back; a defense
-  protects over its interval whether or not the attack comes). With ``reaction_time`` 0
-  this is the paper's perfect-information search, which a chase always keeps.
+  defender anticipated it; an attack cannot be called back once launched, and a defense
+  protects over its interval whether or not the attack comes. Below the root the tree is
+  searched with perfect information from that perceived state (each fighter assumes it will
+  see what comes next): modelling every later chooser that has not yet perceived a launch
+  as acting on its best immediate choice instead (tried, ``benchmarks/bench_fight_stats.py``
+  and the section-7 starts) raised defense launches from about 1 to 3 a minute but let
+  depth 4 beat depth 2 in only 6 of 10 bouts, against 8 of 10 without, and depth as
+  intelligence is the paper's. With ``reaction_time`` 0 this is the paper's
+  perfect-information search, which a chase always keeps.
 - *The guard as a state*: a fighter that is not in a hit reaction holds a guard as high as
   its hands are (:func:`usdfight.plan.kernels.guard_chance`: fully up with the higher hand
   within :data:`GUARD_FULL_GAP` of the head joint, down from :data:`GUARD_NO_GAP`; at
@@ -252,8 +255,6 @@ class Stats:
     out_of_reach: int = 0
     idle_defense: int = 0
     penetrating: int = 0
-    blind: int = 0
-    """Nodes whose chooser had not yet perceived an opponent's launch (one edge each)."""
     """Choices flagged by each pruning rule (a choice may be flagged by reach and by the idle
     defense rule; penetration is tested on the choices those two keep)."""
 
@@ -295,47 +296,6 @@ def perceived(ctx: Context, state: State, chooser: int, reaction_time: float) ->
     if not changed:
         return state
     return State(tuple(avatars), state.uses, state.caught)
-
-
-def is_blind(ctx: Context, state: State, chooser: int) -> bool:
-    """Whether ``chooser``, deciding at its node, has not yet perceived an opponent's launch.
-
-    True when some opponent's current action started less than the chooser's reaction time
-    before the node, and is neither a forced reaction nor followed by one (see
-    :func:`perceived`).
-    """
-    reaction_time = ctx.styles[chooser].reaction_time
-    if reaction_time <= 0.0 or ctx.chase:
-        return False
-    now = state.avatars[chooser].end
-    for e in ctx.opponents[chooser]:
-        other = state.avatars[e]
-        if other.reacting or other.forced >= 0 or other.hidden:
-            continue
-        if now < other.start + reaction_time - TIME_EPS:
-            return True
-    return False
-
-
-def blind_edge(ctx: Context, state: State, chooser: int, root: int,
-               stats: Stats | None = None, prune: bool = True) -> Expansion:
-    """The one edge of a blind node: the chooser's best immediate choice as it perceives the
-    state, played in the true state.
-
-    A fighter that has not yet perceived what its opponent just launched acts on what it
-    saw (:func:`perceived`): its choice is the best edge value of an expansion of the
-    perceived state (highest for the root's team, lowest for the other, ties to the first
-    candidate), so it cannot depend on the hidden action; what the choice then does (the
-    hidden strike landing on it, its strike meeting a hidden defense) is the expansion of
-    that one candidate in the true state.
-    """
-    seen = expand(ctx, perceived(ctx, state, chooser, ctx.styles[chooser].reaction_time),
-                  chooser, root, stats=stats, prune=prune)
-    maximising = ctx.teams[chooser] == ctx.teams[root]
-    k = int(np.argmax(seen.value) if maximising else np.argmin(seen.value))
-    if stats is not None:
-        stats.blind += 1
-    return expand(ctx, state, chooser, root, candidates=seen.candidates[k:k + 1], prune=False)
 
 
 def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
@@ -1054,11 +1014,6 @@ class Searcher:
             self.stats.leaves += 1
             return path
         chooser = next_chooser(self.ctx, state, self.root)
-        if is_blind(self.ctx, state, chooser):
-            exp = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
-            self.stats.nodes += 1
-            return self.minimax(child(self.ctx, state, exp, 0), depth - 1,
-                                float(path + exp.value[0]))
         exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
         self.stats.nodes += 1
         maximising = self._maximising(chooser)
@@ -1081,14 +1036,6 @@ class Searcher:
             return path
         chooser = next_chooser(self.ctx, state, self.root)
         maximising = self._maximising(chooser)
-        if is_blind(self.ctx, state, chooser):
-            edge = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
-            self.stats.nodes += 1
-            value = float(path + edge.value[0])
-            if depth == 1:
-                self.stats.leaves += 1
-                return value
-            return self.alphabeta(child(self.ctx, state, edge, 0), depth - 1, alpha, beta, value)
         if exp is None:
             if depth == 1:
                 cut = self._killer_cut(state, chooser, maximising, alpha, beta, path)
@@ -1201,8 +1148,7 @@ class Searcher:
             sub = child(self.ctx, state, exp, int(k))
             look = None
             estimate = float(values[k])
-            if not is_terminal(self.ctx, sub) and not is_blind(
-                    self.ctx, sub, next_chooser(self.ctx, sub, self.root)):
+            if not is_terminal(self.ctx, sub):
                 chooser = next_chooser(self.ctx, sub, self.root)
                 look = expand(self.ctx, sub, chooser, self.root, stats=self.stats,
                               prune=self.prune)
@@ -1232,14 +1178,8 @@ class Searcher:
         if depth == 0 or is_terminal(self.ctx, state):
             return path
         chooser = next_chooser(self.ctx, state, self.root)
-        maximising = self._maximising(chooser)
-        if is_blind(self.ctx, state, chooser):
-            edge = blind_edge(self.ctx, state, chooser, self.root, self.stats, self.prune)
-            value = float(path + edge.value[0])
-            below = value if depth == 1 else self.tree(child(self.ctx, state, edge, 0), depth - 1,
-                                                       value)
-            return (maximising, [below], tree_value(below))
         exp = expand(self.ctx, state, chooser, self.root, stats=self.stats, prune=self.prune)
+        maximising = self._maximising(chooser)
         values = path + exp.value
         if depth == 1:
             children = [float(v) for v in values]
