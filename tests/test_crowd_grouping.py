@@ -145,12 +145,13 @@ def test_opponents_switch_when_another_opponent_gets_clearly_closer():
 
 
 def test_overlapping_group_members_are_pushed_just_apart():
-    from usdfight.crowd.solve import MIN_SEPARATION_M, separate_overlaps
+    from usdfight.crowd.solve import separate_overlaps
+    from usdfight.rules import MIN_START_SEPARATION_M
 
     positions = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.0, 5.0]])
     out = separate_overlaps(positions)
     gaps = np.linalg.norm(out[:, None] - out[None], axis=-1)[np.triu_indices(4, 1)]
-    assert gaps.min() >= MIN_SEPARATION_M
+    assert gaps.min() >= MIN_START_SEPARATION_M
     assert np.allclose(out.mean(axis=0), positions.mean(axis=0))
     apart = np.array([[0.0, 0.0], [1.0, 0.0]])
     assert separate_overlaps(apart).tobytes() == apart.tobytes()

@@ -20,6 +20,7 @@ re-formed from scratch at every planning-window boundary, that is every
 4. **Reinforcement.** A fighter still alone (every opponent is taken) joins the nearest
    group with room it may join, at any distance, and walks in; failing that it idles.
 
+Who may fight whom is :func:`usdfight.rules.may_fight` (the planner applies the same rule).
 Every fighter's opponents inside its group are passed to the planner as explicit
 opponents, so an approach target is a real target. Proximity comes from a
 ``scipy.spatial.cKDTree``; every tie is broken by prim path (never by dict or set order), so
@@ -32,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from usdfight.rules import may_fight
 
 MAX_GROUP_SIZE = 4
 """Largest fight group (the paper's trees hold two or three avatars)."""
@@ -67,17 +70,6 @@ class Grouping:
     def group_of(self) -> dict[str, int]:
         """Map from prim path to the index of its group in :attr:`groups`."""
         return {path: g for g, group in enumerate(self.groups) for path in group.members}
-
-
-def may_fight(team_a: str, team_b: str, opponents_a: tuple[str, ...], opponents_b: tuple[str, ...],
-              path_a: str, path_b: str) -> bool:
-    """Whether fighters a and b may be opponents: other teams, and each in the other's
-    explicit opponent list when that list is not empty."""
-    if team_a == team_b:
-        return False
-    if opponents_a and path_b not in opponents_a:
-        return False
-    return not (opponents_b and path_a not in opponents_b)
 
 
 def form_groups(paths: list[str] | tuple[str, ...], teams: list[str] | tuple[str, ...],

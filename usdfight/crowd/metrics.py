@@ -12,19 +12,7 @@ import itertools
 import numpy as np
 
 from usdfight import records
-from usdfight.crowd.grouping import may_fight
-
-
-def eligibility(fighters: list[records.Fighter]) -> np.ndarray:
-    """``(N, N)`` bool: whether fighter i may fight fighter j (teams, explicit opponents)."""
-    count = len(fighters)
-    out = np.zeros((count, count), dtype=bool)
-    for i, a in enumerate(fighters):
-        for j, b in enumerate(fighters):
-            if i != j:
-                out[i, j] = may_fight(a.team, b.team, tuple(a.opponents), tuple(b.opponents),
-                                      a.path, b.path)
-    return out
+from usdfight.rules import eligibility
 
 
 def longest_run(flags: np.ndarray) -> int:

@@ -45,6 +45,7 @@ from usdfight.crowd.pieces import (
 from usdfight.crowd.windows import BLEND_SECONDS, Window, floor_state, plan_windows
 from usdfight.errors import BadInput
 from usdfight.fileio import atomic_write_text
+from usdfight.rules import MIN_START_SEPARATION_M, eligibility
 
 log = logging.getLogger(__name__)
 
@@ -194,16 +195,16 @@ def group_window(fighters: list[records.Fighter], state: CrowdState,
                        previous=state.grouping, opponents=[tuple(f.opponents) for f in fighters])
 
 
-MIN_SEPARATION_M = 0.35
-"""Group members closer than this at a window start are pushed apart (the planner refuses
-overlapping starts, below 0.3 m); the offset blend hides the few centimetres."""
-
-
-def separate_overlaps(positions: np.ndarray, min_distance: float = MIN_SEPARATION_M,
-                      iterations: int = 8) -> np.ndarray:
+def separate_overlaps(positions: np.ndarray, min_distance: float = MIN_START_SEPARATION_M,
+                      iterations: int = 64) -> np.ndarray:
     """Floor positions ``(N, 2)`` metres with every pair at least ``min_distance`` apart:
     each overlapping pair moves apart along its line, half each (coincident ones along +x
-    in input order). Pure and deterministic; positions already apart are returned as is."""
+    in input order). Pure and deterministic; positions already apart are returned as is.
+
+    Group members are pushed to :data:`usdfight.rules.MIN_START_SEPARATION_M`, the closest
+    start the planner accepts; the offset blend hides the few centimetres. Passes repeat
+    until no pair moves (at most ``iterations``), so no pair is left closer than the planner
+    allows."""
     out = np.array(positions, dtype=float)
     for _ in range(iterations):
         moved = False
@@ -513,7 +514,6 @@ def nearest_opponent_distances(motions: list[records.FighterMotion],
                                fighters: list[records.Fighter]) -> list[np.ndarray]:
     """Per fighter ``(F,)`` floor distance from its hips to the nearest opponent's, metres
     (any opponent of the layout it may fight; infinite when it has none)."""
-    from usdfight.crowd.metrics import eligibility
     from usdfight.motion.skeleton import fk
 
     order = {f.path: i for i, f in enumerate(fighters)}

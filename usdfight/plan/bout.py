@@ -38,17 +38,15 @@ from usdfight.plan.search import (
 )
 from usdfight.plan.synthesis import Segment, synthesize
 from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
+from usdfight.rules import MAX_SEARCH_DEPTH as MAX_DEPTH
+from usdfight.rules import check_start_separation, eligibility
 
 log = logging.getLogger(__name__)
 
-MAX_DEPTH = 8
-"""Deepest search a style may ask for, plies."""
 DEFAULT_BEAM = 10
 """Default plausibility beam (choices expanded per node with two or more plies below it):
 full width costs ``b ** (depth / 2)`` expansions of ``b`` choices each, and a paper-sized
 library has ``b`` of several hundred, so depth 4 is out of reach without it."""
-MIN_START_DISTANCE = 0.3
-"""Fighters starting closer than this overlap, metres."""
 
 CACHE_ENTRIES = 256
 """Action tables (and as many counter matrices) kept between bouts: a crowd solves one
@@ -147,12 +145,7 @@ def _validate(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fram
         if depth > MAX_DEPTH:
             raise SearchTooLarge(f"{fighter.path}: style {fighter.style.name!r} asks for depth "
                                  f"{depth}; the planner searches at most {MAX_DEPTH} plies")
-    for i, a in enumerate(fighters):
-        for b in fighters[i + 1:]:
-            if math.dist(a.position, b.position) < MIN_START_DISTANCE:
-                raise BadInput(f"{a.path} and {b.path} start {math.dist(a.position, b.position):.2f}"
-                               f" m apart (overlapping); move them at least "
-                               f"{MIN_START_DISTANCE} m apart")
+    check_start_separation(fighters)
 
 
 def _start_avatar(table: ActionTable, fighter: Fighter) -> Avatar:
@@ -287,13 +280,10 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
                 raise EmptyLibrary(f"{fighter.path}: library {fighter.library!r} has no attacks "
                                    "while its opponents can attack; bind a fighting library")
     paths = [f.path for f in fighters]
-    index = {p: i for i, p in enumerate(paths)}
     opponents = []
+    allowed = eligibility(fighters)
     for i, f in enumerate(fighters):
-        if f.opponents:
-            mine = [index[p] for p in f.opponents if p in index and fighters[index[p]].team != f.team]
-        else:
-            mine = [j for j, g in enumerate(fighters) if g.team != f.team]
+        mine = [int(j) for j in np.flatnonzero(allowed[i])]
         if not mine:
             raise BadInput(f"{f.path}: no opponent on another team; set fight:team or "
                            "fight:opponents")

@@ -14,8 +14,9 @@ into plain records in metres, Y up, and seconds, so the solver never sees ``pxr`
 
 Bad input stops here with one line naming the prim (exit 2, nothing written): a missing or
 mistyped library or style, hit reactions found nowhere for a fighter whose opponents can
-attack, a depth of 0 or beyond :data:`MAX_SEARCH_DEPTH`, an empty or reversed frame range,
-fighters overlapping at the start (closer than :data:`MIN_START_SEPARATION_M`). Which
+attack, a depth of 0 or beyond :data:`usdfight.rules.MAX_SEARCH_DEPTH`, an empty or reversed frame range,
+fighters overlapping at the start (closer than
+:data:`usdfight.rules.MIN_START_SEPARATION_M`). Which
 libraries may lack attacks (runners in a chase) is the planner's call
 (:func:`usdfight.plan.solve_bout`). A fighter without ``fight:team`` is a team of its own
 (its prim path).
@@ -36,6 +37,7 @@ from pxr import Tf, Usd, UsdGeom, UsdSkel
 from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
 from usdfight.records import Fighter, MotionLibrary, Style
+from usdfight.rules import MAX_SEARCH_DEPTH, check_start_separation
 from usdfight.usd.skel import up_axis_rotation
 from usdfight.usd.stage import (
     missing_unit_metadata,
@@ -49,13 +51,9 @@ from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
 log = logging.getLogger(__name__)
 
-MAX_SEARCH_DEPTH = 8
-"""Deepest search a style may ask for, plies; the benchmarks stop at 5."""
 MAX_FLOOR_EXTENT_M = 100000.0
 """Farthest from the origin a fighter may start, metres (beyond it 32-bit USD points lose
 centimetres and the shot is surely mis-scaled)."""
-MIN_START_SEPARATION_M = 0.4
-"""Closest two fighters may start on the floor (about two torso radii), metres."""
 
 
 @dataclass(frozen=True)
@@ -202,7 +200,7 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
             body_radii=_body_radii(prim, metres_per_unit)))
         rigs[str(where)] = _rig(prim, xform_cache, root_to_world)
 
-    _check_separation(fighters)
+    check_start_separation(fighters)
     libraries = {key: read_library(stage, key) for key in library_paths}
     _check_reactions(fighters, libraries)
     default_prim = stage.GetDefaultPrim()
@@ -410,16 +408,6 @@ def _rig(prim: Usd.Prim, xform_cache: UsdGeom.XformCache, root_to_world: np.ndar
             return FighterRig(str(prim.GetPath()), str(child.GetPath()), joints, root_to_world,
                               matrix)
     return FighterRig(str(prim.GetPath()), "", (), root_to_world, root_to_world.copy())
-
-
-def _check_separation(fighters: list[Fighter]) -> None:
-    for i, first in enumerate(fighters):
-        for second in fighters[i + 1:]:
-            gap = float(np.hypot(first.position[0] - second.position[0],
-                                 first.position[1] - second.position[1]))
-            if gap < MIN_START_SEPARATION_M:
-                raise BadInput(f"{first.path} and {second.path} start {gap:.2f} m apart and "
-                               f"overlap; place them at least {MIN_START_SEPARATION_M} m apart")
 
 
 def _check_reactions(fighters: list[Fighter], libraries: dict[str, MotionLibrary]) -> None:
