@@ -150,12 +150,9 @@ HEAD_PARTS = ("head", "neck")
 
 def _struck_part(body, gpos_frame: np.ndarray, point: np.ndarray) -> str:
     """Body part of the capsule of ``body`` (posed at ``gpos_frame``) nearest ``point``."""
-    from usdfight.physics.bodies import segment_closest_params, segment_ends
+    from usdfight.physics.bodies import point_capsule_gaps, segment_ends
 
-    start, end = segment_ends(body, gpos_frame)
-    s, _ = segment_closest_params(start, end, point, point)
-    closest = start + s[:, None] * (end - start)
-    gap = np.linalg.norm(closest - point, axis=-1) - body.radius
+    gap, _ = point_capsule_gaps(*segment_ends(body, gpos_frame), body.radius, point)
     return body.part[int(np.argmin(gap))]
 
 

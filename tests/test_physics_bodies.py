@@ -17,6 +17,7 @@ from usdfight.physics.bodies import (
     capsule_mesh,
     capsule_penetration,
     max_penetration,
+    point_capsule_gaps,
     segment_closest_params,
     segment_ends,
 )
@@ -94,6 +95,32 @@ def test_closest_params_match_a_brute_force_search():
     found = np.linalg.norm(p0 + s[:, None] * (p1 - p0) - q0 - t[:, None] * (q1 - q0), axis=-1)
     assert np.all(found <= brute + 1e-9)
     assert np.all(found >= brute - 0.02)
+
+
+def test_the_compiled_closest_params_agree_with_the_numpy_reference():
+    from usdfight.physics.kernels import _closest_params
+
+    rng = np.random.default_rng(11)
+    p0, p1, q0, q1 = rng.normal(size=(4, 200, 3))
+    q1[:10] = q0[:10]  # points
+    p1[10:20] = p0[10:20]
+    p1[20:30] = p0[20:30] + 2.0 * (q1[20:30] - q0[20:30])  # parallel
+    s, t = segment_closest_params(p0, p1, q0, q1)
+    twin = np.array([_closest_params(*row) for row in zip(p0, p1, q0, q1)])
+    gap = np.linalg.norm(p0 + s[:, None] * (p1 - p0) - q0 - t[:, None] * (q1 - q0), axis=-1)
+    twin_gap = np.linalg.norm(p0 + twin[:, :1] * (p1 - p0) - q0 - twin[:, 1:] * (q1 - q0),
+                              axis=-1)
+    assert np.allclose(twin_gap, gap, atol=1e-12)
+    general = np.arange(30, 200)
+    assert np.allclose(twin[general], np.stack([s, t], axis=-1)[general], atol=1e-9)
+
+
+def test_a_point_is_nearest_the_capsule_whose_surface_is_closest():
+    start = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    end = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    gap, along = point_capsule_gaps(start, end, np.array([0.1, 0.3]), np.array([0.5, 0.5, 0.0]))
+    assert gap == pytest.approx([0.4, np.hypot(0.5, 0.5) - 0.3])
+    assert along == pytest.approx([0.5, 0.0])
 
 
 def test_penetration_of_two_bodies_twenty_centimetres_apart_is_positive_and_apart_is_zero():

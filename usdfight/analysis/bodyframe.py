@@ -14,6 +14,9 @@ from scipy.ndimage import gaussian_filter1d
 from usdfight.motion.rotations import wrap_angle, yaw_of
 from usdfight.records import JointMap
 
+_FLOOR = np.array([1.0, 0.0, 1.0])
+"""Keeps a point's x and z: the body frame's origin is on the floor."""
+
 
 def headings(gpos: np.ndarray, joints: JointMap) -> np.ndarray:
     """``(F,)`` heading of the facing direction, radians (0 along +Z, positive toward +X).
@@ -35,13 +38,14 @@ def smooth_headings(heading: np.ndarray, fps: float, seconds: float = 0.05) -> n
     return wrap_angle(gaussian_filter1d(unwrapped, sigma, mode="nearest"))
 
 
-def to_body_frame(points: np.ndarray, origin: np.ndarray, heading: float) -> np.ndarray:
-    """World points ``(..., 3)`` in the body frame at ``origin`` (3,) facing ``heading`` radians.
+def to_body_frame(points: np.ndarray, origin: np.ndarray, heading) -> np.ndarray:
+    """World points ``(..., 3)`` in the body frame at ``origin`` ``(..., 3)`` facing ``heading``
+    ``(...)`` radians (origin and heading broadcast against the points' leading axes).
 
     The origin's height is ignored (the frame sits on the floor level ``floor_y`` the caller
     subtracts beforehand), so only its x and z are used.
     """
-    rel = np.asarray(points, dtype=float) - np.array([origin[0], 0.0, origin[2]])
+    rel = np.asarray(points, dtype=float) - np.asarray(origin, dtype=float) * _FLOOR
     cos, sin = np.cos(heading), np.sin(heading)
     # forward is (sin h, 0, cos h) and left (cos h, 0, -sin h): both are +Z and +X turned by h.
     x = rel[..., 0] * cos - rel[..., 2] * sin
@@ -57,8 +61,4 @@ def turn_between(heading_start: float, heading_end: float) -> float:
 def local_poses(gpos: np.ndarray, hips: int, heading: np.ndarray) -> np.ndarray:
     """``(F, J, 3)`` each frame's pose in its own body frame (under the hips, facing its
     heading ``(F,)`` radians), from world positions ``(F, J, 3)`` metres."""
-    rel = gpos - (gpos[:, hips] * np.array([1.0, 0.0, 1.0]))[:, None, :]
-    cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    x = rel[..., 0] * cos - rel[..., 2] * sin
-    z = rel[..., 0] * sin + rel[..., 2] * cos
-    return np.stack([x, rel[..., 1], z], axis=-1)
+    return to_body_frame(gpos, gpos[:, hips][:, None, :], np.asarray(heading)[:, None])

@@ -25,7 +25,7 @@ from usdfight import records
 from usdfight.crowd.windows import Window, floor_state, join_to_previous
 from usdfight.errors import EmptyLibrary, UnreadableFile
 from usdfight.fileio import atomic_path
-from usdfight.motion.rotations import quat_apply, quat_from_yaw, quat_mul
+from usdfight.motion.floor import place_on_floor
 
 log = logging.getLogger(__name__)
 
@@ -137,15 +137,10 @@ def idle_motion(library: records.MotionLibrary, position: tuple[float, float], h
     action = _idle_action(library)
     take = library.takes[action.take]
     clip_rot = take.lrot[action.start:action.end + 1]
-    clip_pos = take.lpos[action.start:action.end + 1].copy()
-    (start_x, start_z), start_heading = floor_state(clip_rot[0], clip_pos[0], take.skeleton,
-                                                    library.joints)
-    turn = quat_from_yaw(heading - start_heading)
-    placed_rot = clip_rot.copy()
-    placed_rot[:, 0] = quat_mul(turn, clip_rot[:, 0])
-    placed_pos = clip_pos
-    placed_pos[:, 0] = quat_apply(turn, clip_pos[:, 0] - np.array([start_x, 0.0, start_z])) \
-        + np.array([position[0], 0.0, position[1]])
+    clip_pos = take.lpos[action.start:action.end + 1]
+    start, start_heading = floor_state(clip_rot[0], clip_pos[0], take.skeleton, library.joints)
+    placed_rot, placed_pos = place_on_floor(clip_rot, clip_pos, 0, start,
+                                            heading - start_heading, position)
     out_rot = np.empty((frame_count,) + placed_rot.shape[1:])
     out_pos = np.empty((frame_count,) + placed_pos.shape[1:])
     length = placed_rot.shape[0]

@@ -514,25 +514,13 @@ def nearest_opponent_distances(motions: list[records.FighterMotion],
                                fighters: list[records.Fighter]) -> list[np.ndarray]:
     """Per fighter ``(F,)`` floor distance from its hips to the nearest opponent's, metres
     (any opponent of the layout it may fight; infinite when it has none)."""
-    from usdfight.motion.skeleton import fk
+    from usdfight.motion.floor import hips_tracks
+    from usdfight.motion.floor import nearest_opponent_distances as nearest
 
     order = {f.path: i for i, f in enumerate(fighters)}
-    allowed = eligibility(fighters)
-    hips = []
-    for motion in motions:
-        _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
-        hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
-    hips = np.stack(hips, axis=1)  # (F, N, 2) in motion order
-    out = []
-    for i, motion in enumerate(motions):
-        mine = allowed[order[motion.fighter]]
-        others = [j for j, m in enumerate(motions) if mine[order[m.fighter]]]
-        if not others:
-            out.append(np.full(hips.shape[0], np.inf))
-            continue
-        gaps = np.linalg.norm(hips[:, others] - hips[:, i:i + 1], axis=-1)
-        out.append(gaps.min(axis=1))
-    return out
+    in_motion_order = [order[motion.fighter] for motion in motions]
+    allowed = eligibility(fighters)[np.ix_(in_motion_order, in_motion_order)]
+    return nearest(hips_tracks(motions), allowed)
 
 
 def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[records.Fighter],

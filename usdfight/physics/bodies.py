@@ -300,6 +300,16 @@ def segment_closest_params(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray,
     return s, t
 
 
+def point_capsule_gaps(start: np.ndarray, end: np.ndarray, radius: np.ndarray,
+                       point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far ``point`` ``(3,)`` is from the surface of each of S capsules, metres (negative
+    inside), and where along each axis ``(S,)`` (0 at ``start``, 1 at ``end``) its closest
+    point lies; ``start``/``end`` are ``(S, 3)`` axis ends, ``radius`` ``(S,)`` metres."""
+    s, _ = segment_closest_params(start, end, point, point)
+    closest = start + s[:, None] * (end - start)
+    return np.linalg.norm(closest - point, axis=-1) - radius, s
+
+
 def capsule_penetration(body_a: BodyModel, gpos_a: np.ndarray, body_b: BodyModel,
                         gpos_b: np.ndarray) -> np.ndarray:
     """Penetration depth ``(..., Sa, Sb)`` of every capsule pair of two bodies, metres.

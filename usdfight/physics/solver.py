@@ -62,7 +62,7 @@ import numpy as np
 
 from usdfight.errors import BadInput
 from usdfight.motion.skeleton import fk
-from usdfight.physics.bodies import BodyModel, body_capsules, segment_closest_params
+from usdfight.physics.bodies import BodyModel, body_capsules, point_capsule_gaps
 from usdfight.physics.kernels import run_frames
 from usdfight.physics.metrics import away_from_hits
 from usdfight.physics.retarget import positions_to_motion
@@ -383,9 +383,7 @@ def _hit_impulses(system: ParticleSystem, plan: np.ndarray, events: list[Event],
         pa, pb = plan[k, system.seg_a[mine]], plan[k, system.seg_b[mine]]
         start = pa + system.seg_ta[mine, None] * (pb - pa)
         end = pa + system.seg_tb[mine, None] * (pb - pa)
-        s, _ = segment_closest_params(start, end, point, point)
-        closest = start + s[:, None] * (end - start)
-        gap = np.linalg.norm(closest - point, axis=-1) - system.seg_radius[mine]
+        gap, s = point_capsule_gaps(start, end, system.seg_radius[mine], point)
         best = int(np.argmin(gap))
         seg = mine[best]
         a, b = int(system.seg_a[seg]), int(system.seg_b[seg])

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from usdfight.analysis.bodyframe import headings
-from usdfight.motion.rotations import quat_apply, quat_from_yaw, quat_mul
+from usdfight.motion.floor import place_on_floor
 from usdfight.motion.skeleton import Clip, fk
 from usdfight.records import Event, FighterMotion, JointMap
 
@@ -22,15 +22,9 @@ def staged_motion(clip: Clip, joints: JointMap, path: str, position: tuple[float
     facing ``heading`` (radians, 0 along +Z)."""
     _, gpos = fk(clip.lrot[:1], clip.lpos[:1], clip.skeleton.parents)
     turn = heading - float(headings(gpos, joints)[0])
-    yaw = quat_from_yaw(turn)
     root = int(np.flatnonzero(clip.skeleton.parents < 0)[0])
-    lrot = clip.lrot.copy()
-    lpos = clip.lpos.copy()
-    start = clip.lpos[0, root].copy()
-    start[1] = 0.0
-    lrot[:, root] = quat_mul(yaw, clip.lrot[:, root])
-    lpos[:, root] = quat_apply(yaw, clip.lpos[:, root] - start) + np.array(
-        [position[0], 0.0, position[1]])
+    start = clip.lpos[0, root, [0, 2]]
+    lrot, lpos = place_on_floor(clip.lrot, clip.lpos, root, start, turn, position)
     return FighterMotion(path, clip.skeleton, joints, lrot, lpos, team)
 
 

@@ -145,10 +145,7 @@ def _action_features(library: MotionLibrary, action: Action, cache: dict) -> dic
             frame, which = np.unravel_index(int(np.argmax(speed)), speed.shape)
         effector = body(gpos[first + frame, effectors[which]])
         world_velocity = velocity[frame, which]
-        cos, sin = np.cos(h0), np.sin(h0)
-        body_velocity = np.array([world_velocity[0] * cos - world_velocity[2] * sin,
-                                  world_velocity[1],
-                                  world_velocity[0] * sin + world_velocity[2] * cos])
+        body_velocity = to_body_frame(world_velocity, np.zeros(3), h0)
         features.update(hit_time=frame / fps, effector=effector, velocity=body_velocity,
                         speed=float(np.linalg.norm(body_velocity)),
                         reach=float(np.hypot(effector[0], effector[2])))
