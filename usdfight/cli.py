@@ -219,8 +219,9 @@ def _run_solve(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from usdfight import plan
+    from usdfight.frames import parse_frames
     from usdfight.usd.output import fighter_layer_name, write_result
-    from usdfight.usd.shot import parse_frames, read_shot
+    from usdfight.usd.shot import read_shot
 
     out = Path(args.output)
     if out.suffix not in (".usda", ".usdc", ".usd"):
@@ -451,7 +452,8 @@ def _run_plan_tasks(args: argparse.Namespace) -> int:
 
     from usdfight.crowd import run as crowd_run
     from usdfight.fileio import atomic_write_text
-    from usdfight.usd.shot import parse_frames, read_shot
+    from usdfight.frames import parse_frames
+    from usdfight.usd.shot import read_shot
 
     tasks_path = Path(args.output).resolve()
     if tasks_path.suffix != ".json":
@@ -505,8 +507,9 @@ def _run_assemble(args: argparse.Namespace) -> int:
 
     from usdfight.crowd import run as crowd_run
     from usdfight.errors import UnreadableFile
+    from usdfight.frames import parse_frames
     from usdfight.usd.output import write_result
-    from usdfight.usd.shot import parse_frames, read_shot
+    from usdfight.usd.shot import read_shot
 
     try:
         document = json.loads(Path(args.tasks).read_text())
@@ -595,8 +598,8 @@ def _preview_progress(args: argparse.Namespace):
 def _run_preview(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from usdfight.frames import parse_frames
     from usdfight.preview.dailies import PreviewOptions, parse_size, render_preview
-    from usdfight.usd.shot import parse_frames
 
     options = PreviewOptions(
         output_dir=Path(args.output),

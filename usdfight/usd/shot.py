@@ -128,17 +128,6 @@ class ShotSetup:
         return self.start + np.arange(self.frame_count, dtype=float)
 
 
-def parse_frames(text: str) -> tuple[float, float]:
-    """``"1001:1240"`` as ``(1001.0, 1240.0)``; raises :class:`BadInput` otherwise."""
-    parts = text.split(":")
-    try:
-        if len(parts) != 2:
-            raise ValueError(text)
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise BadInput(f"--frames {text!r}: give START:END time codes such as 1001:1240") from None
-
-
 def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None,
               seed: int | None = None) -> ShotSetup:
     """Read the shot stage at ``path`` (``frames`` and ``seed`` override the FightShot's).
