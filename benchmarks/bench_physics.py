@@ -3,7 +3,7 @@
 Section 1, the solved shots (issue 7 measures these): every ``stages/demo/*.usda`` and
 ``stages/scenarios/*.usda`` is planned once, then written twice through
 :func:`usdfight.usd.output.write_result`, kinematic (off) and with contact physics (on), and
-each written shot is read back through UsdSkel (:mod:`usdfight.usd.readback`); every figure
+each written shot is read back through UsdSkel (:func:`usdfight.usd.solved.read_solved`); every figure
 is measured on those read-back joints. The source capture is every take of the libraries the
 fighters use.
 
@@ -164,8 +164,8 @@ def measure_shot(shot: Path, work: Path, speed_limit: bool = True) -> dict:
     from usdfight import plan
     from usdfight.physics.bodies import fighter_bodies
     from usdfight.usd.output import write_result
-    from usdfight.usd.readback import read_written_joints
     from usdfight.usd.shot import read_shot
+    from usdfight.usd.solved import read_solved
 
     setup = read_shot(shot)
     fps = setup.fps
@@ -190,8 +190,8 @@ def measure_shot(shot: Path, work: Path, speed_limit: bool = True) -> dict:
         out.parent.mkdir(parents=True, exist_ok=True)
         write_result(out, shot, setup, result, {"command": ["bench"], "input_hash": "",
                                                 "seed": setup.seed})
-        joints = read_written_joints(out)
-        written[label] = [joints[m.fighter] for m in motions]
+        fighters = {f.path: f for f in read_solved(out, local_rotations=True).fighters}
+        written[label] = [fighters[m.fighter] for m in motions]
     gpos = {k: [w.gpos for w in v] for k, v in written.items()}
     frames = setup.frame_count
     fig: dict = {"fighter_seconds": len(motions) * frames / fps, "cpu": cpu}
@@ -289,8 +289,8 @@ CROWD_REACH_M = 2.5
 def measure_crowd(shot: Path, work: Path) -> dict:
     """Penetration between any two fighters of a crowd shot solved off and on (section 3)."""
     from usdfight.cli import main as cli
-    from usdfight.usd.readback import read_written_joints
     from usdfight.usd.shot import read_shot
+    from usdfight.usd.solved import read_solved
 
     setup = read_shot(shot)
     library_of = {f.path: setup.libraries[f.library] for f in setup.fighters}
@@ -302,10 +302,10 @@ def measure_crowd(shot: Path, work: Path) -> dict:
         wall = time.perf_counter() - start
         if code != 0:
             raise SystemExit(f"usdfight solve {shot} exited {code}")
-        joints = read_written_joints(target)
-        paths = sorted(joints)
+        fighters = {f.path: f for f in read_solved(target).fighters}
+        paths = sorted(fighters)
         bodies = [body_capsules(library_of[p].skeleton, library_of[p].joints) for p in paths]
-        gpos = [joints[p].gpos for p in paths]
+        gpos = [fighters[p].gpos for p in paths]
         hips = [g[:, library_of[p].joints.hips] for g, p in zip(gpos, paths)]
         frames = gpos[0].shape[0]
         deepest = np.zeros(frames)

@@ -29,18 +29,17 @@ sys.path.insert(0, str(REPO))
 
 from usdfight.preview.dailies import PreviewOptions, render_preview
 from usdfight.preview.render import FrameRenderer
-from usdfight.preview.shot import PreviewFighter, PreviewShot
-from usdfight.records import Event
+from usdfight.records import Event, SolvedFighter, SolvedShot
 
 SIZE = (640, 360)
 CMU_TAKE = REPO.parent / "shared" / "mocap" / "cmu_14_01_boxing_subject14.bvh"
 
 
-def capture_shot(fighter_count: int, frames: int) -> PreviewShot:
+def capture_shot(fighter_count: int, frames: int) -> SolvedShot:
     """Pairs of CMU boxers facing each other 1.2 m apart, pairs 3 m apart, with some hits."""
     from usdfight.analysis.joints import detect_joints
     from usdfight.motion.bvh import read_bvh
-    from usdfight.preview.capsules import fighter_capsules
+    from usdfight.physics.bodies import fighter_capsules
 
     clip = read_bvh(CMU_TAKE)
     joints = detect_joints(clip.skeleton)
@@ -56,17 +55,17 @@ def capture_shot(fighter_count: int, frames: int) -> PreviewShot:
         pair, side = divmod(index, 2)
         motion += [(side - 0.5) * 1.2, 0.0, -3.0 * pair]
         path = f"/World/{'Red' if side == 0 else 'Blue'}{pair + 1}"
-        fighters.append(PreviewFighter(path, "red" if side == 0 else "blue", motion, pairs,
+        fighters.append(SolvedFighter(path, "red" if side == 0 else "blue", motion, pairs,
                                        radii, joints.head, along))
     for second in np.arange(0.5, frames / clip.fps, 1.0):
         hit_frame = int(second * clip.fps)
         target = fighters[1]
         events.append(Event(float(second), "hit", fighters[0].path, target.path, "jab", 2.0,
                             tuple(target.gpos[hit_frame, joints.head].tolist())))
-    return PreviewShot("cmu_pairs", 1001 + np.arange(frames), clip.fps, fighters, events)
+    return SolvedShot("cmu_pairs", 1001 + np.arange(frames), clip.fps, fighters, events)
 
 
-def time_render_only(shot: PreviewShot, anti_aliasing: bool = False) -> tuple[float, float]:
+def time_render_only(shot: SolvedShot, anti_aliasing: bool = False) -> tuple[float, float]:
     """Wall and CPU seconds (all threads) to render every frame without writing anything."""
     with FrameRenderer(shot, SIZE, anti_aliasing=anti_aliasing) as renderer:
         renderer.render(0)  # shader compilation is not per frame
@@ -76,7 +75,7 @@ def time_render_only(shot: PreviewShot, anti_aliasing: bool = False) -> tuple[fl
         return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def time_preview(shot: PreviewShot, folder: Path, **options) -> tuple[float, float]:
+def time_preview(shot: SolvedShot, folder: Path, **options) -> tuple[float, float]:
     """Wall and CPU seconds for :func:`render_preview` (scene build, render, write)."""
     wall, cpu = time.perf_counter(), time.process_time()
     render_preview(shot, PreviewOptions(folder, size=SIZE, **options))

@@ -11,10 +11,9 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 from usdfight.analysis.joints import detect_joints
 from usdfight.motion.rotations import quat_apply, quat_from_euler, quat_from_yaw, quat_mul
 from usdfight.motion.skeleton import fk
-from usdfight.records import BoutResult, Event, FighterMotion, Launch
+from usdfight.records import BoutResult, Event, FighterMotion, FighterRig, Launch, ShotSetup
 from usdfight.synth.body import sample_skeleton
 from usdfight.usd.output import provenance_command, write_result
-from usdfight.usd.shot import FighterRig, ShotSetup
 from usdfight.usd.skel import up_axis_rotation
 from usdfight.usd.validate import usd_validation_problems
 

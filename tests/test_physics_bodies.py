@@ -14,13 +14,13 @@ from usdfight.physics.bodies import (
     MIN_LIMB_RADIUS,
     MIN_TORSO_RADIUS,
     body_capsules,
-    capsule_mesh,
     capsule_penetration,
     max_penetration,
     point_capsule_gaps,
     segment_closest_params,
     segment_ends,
 )
+from usdfight.physics.capsules import capsule_mesh, capsule_template, pose_capsules
 from usdfight.records import JointMap
 
 
@@ -121,6 +121,16 @@ def test_a_point_is_nearest_the_capsule_whose_surface_is_closest():
     gap, along = point_capsule_gaps(start, end, np.array([0.1, 0.3]), np.array([0.5, 0.5, 0.0]))
     assert gap == pytest.approx([0.4, np.hypot(0.5, 0.5) - 0.3])
     assert along == pytest.approx([0.5, 0.0])
+
+
+def test_the_written_proxy_and_the_preview_pose_one_capsule_mesh():
+    skeleton, joints = tiny_skeleton()
+    body = body_capsules(skeleton, joints)
+    rest = rest_positions(skeleton)
+    mesh = capsule_mesh(body, rest)
+    points, normals = pose_capsules(capsule_template(), *segment_ends(body, rest), body.radius)
+    assert np.array_equal(mesh.points, points)
+    assert np.allclose(np.linalg.norm(normals, axis=-1), 1.0)
 
 
 def test_penetration_of_two_bodies_twenty_centimetres_apart_is_positive_and_apart_is_zero():

@@ -1,6 +1,6 @@
 """Tiny fighters for the preview tests: a 21-joint humanoid (CMU joint names), two teams.
 
-``humanoid_shot`` builds a :class:`PreviewShot` from arrays; ``write_solved_stage`` writes the
+``humanoid_shot`` builds a :class:`SolvedShot` from arrays; ``write_solved_stage`` writes the
 same motion as a solved-shot stage (SkelRoots with FightAvatarAPI, SkelAnimations, FightEvent
 prims and a camera), Z up in centimetres so the reader's unit conversion is exercised.
 """
@@ -14,9 +14,8 @@ import numpy as np
 from usdfight.analysis.joints import detect_joints
 from usdfight.motion.rotations import quat_from_yaw
 from usdfight.motion.skeleton import Skeleton, fk
-from usdfight.preview.capsules import fighter_capsules
-from usdfight.preview.shot import PreviewFighter, PreviewShot
-from usdfight.records import Event
+from usdfight.physics.bodies import fighter_capsules
+from usdfight.records import Event, SolvedFighter, SolvedShot
 
 _JOINTS = (
     ("Hips", -1, (0.0, 0.95, 0.0)),
@@ -75,17 +74,17 @@ def shot_events(gpos_blue: np.ndarray) -> list[Event]:
                   tuple(gpos_blue[9, head].tolist()), (5.0, 0.0, 0.0))]
 
 
-def humanoid_shot(frames: int = 16) -> PreviewShot:
-    """Two fighters of two teams as a :class:`PreviewShot` built from arrays."""
+def humanoid_shot(frames: int = 16) -> SolvedShot:
+    """Two fighters of two teams as a :class:`SolvedShot` built from arrays."""
     skeleton = humanoid()
     joints = detect_joints(skeleton)
     pairs, along, radii = fighter_capsules(skeleton, joints)
     fighters = []
     for path, team, lrot, lpos in fighter_specs(frames):
         gpos = fk(lrot, lpos, skeleton.parents)[1]
-        fighters.append(PreviewFighter(path, team, gpos, pairs, radii, joints.head, along))
+        fighters.append(SolvedFighter(path, team, gpos, pairs, radii, joints.head, along))
     events = shot_events(fighters[1].gpos)
-    return PreviewShot("testshot", FIRST_TIME_CODE + np.arange(frames), FPS, fighters, events)
+    return SolvedShot("testshot", FIRST_TIME_CODE + np.arange(frames), FPS, fighters, events)
 
 
 def write_solved_stage(path: Path, frames: int = 16) -> Path:

@@ -271,11 +271,12 @@ def _run_solve(args: argparse.Namespace) -> int:
     crowd_run.finished(args, setup, out)  # the crowd work folder goes once the result is out
     _say(args, f"solve: wrote {out} ({len(written)} files, {len(result.events)} events)")
     if args.preview:
-        from usdfight.preview.dailies import PreviewOptions, preview_solved
+        from usdfight.preview.dailies import PreviewOptions, render_preview
+        from usdfight.usd.solved import read_solved
 
         folder = out.parent / "preview"
-        preview_solved(out, PreviewOptions(output_dir=folder,
-                                           contact_sheet=folder / "contact_sheet.png"))
+        render_preview(read_solved(out), PreviewOptions(output_dir=folder,
+                                                        contact_sheet=folder / "contact_sheet.png"))
         _say(args, f"solve: preview frames and contact sheet in {folder}")
     if args.json:
         summary = {"output": str(out), "seed": setup.seed,

@@ -305,3 +305,190 @@ class BoutResult:
     """Frames per second of the motions."""
     stats: dict = field(default_factory=dict)
     """Search statistics (decisions, nodes, leaves, share pruned)."""
+
+
+@dataclass(frozen=True)
+class FighterRig:
+    """Where a fighter's animation goes in the shot's prim hierarchy."""
+
+    skel_root: str
+    """Prim path of the fighter's SkelRoot."""
+    skeleton: str
+    """Prim path of the first Skeleton under it, ``""`` when it has none."""
+    joints: tuple[str, ...]
+    """That Skeleton's joint tokens (empty when none)."""
+    skel_root_to_world: np.ndarray
+    """``(4, 4)`` row-vector local-to-world matrix of the SkelRoot at the first frame, stage
+    units."""
+    skeleton_to_world: np.ndarray
+    """``(4, 4)`` the same for the Skeleton (equal to the SkelRoot's when none)."""
+
+
+@dataclass
+class ShotSetup:
+    """Everything a solve needs from a shot stage, as plain records
+    (:func:`usdfight.usd.shot.read_shot` reads one)."""
+
+    path: str
+    """The shot file."""
+    fighters: list[Fighter]
+    """The fighters in a stable order (prim paths sorted, or the FightShot's ``fight:fighters``;
+    :mod:`usdfight.usd.shot`)."""
+    libraries: dict[str, MotionLibrary]
+    """Motion libraries by library prim path (including reaction libraries)."""
+    styles: dict[str, Style]
+    """The fighters' styles by style prim path."""
+    start: float
+    """First time code to solve."""
+    end: float
+    """Last time code to solve, inclusive."""
+    time_codes_per_second: float
+    """The stage's timeCodesPerSecond, which is also the solve's frame rate."""
+    frames_per_second: float
+    """The stage's framesPerSecond (playback rate authored on the output)."""
+    up_axis: str
+    """The stage's upAxis, ``"Y"`` or ``"Z"``."""
+    metres_per_unit: float
+    """The stage's metersPerUnit."""
+    seed: int
+    """Seed of every random choice."""
+    default_prim: str = ""
+    """Name of the stage's default prim, ``""`` when none."""
+    shot_prim: str = ""
+    """Path of the FightShot prim, ``""`` when the shot has none."""
+    settings: dict = field(default_factory=dict)
+    """The FightShot's other settings (``grouping_radius`` metres, ``regroup_interval``
+    seconds, ``workers``)."""
+    rigs: dict[str, FighterRig] = field(default_factory=dict)
+    """Per fighter prim path, where its animation is written."""
+    input_files: tuple[str, ...] = ()
+    """Absolute paths of every layer file the composed shot uses (never to be written)."""
+    input_hash: str = ""
+    """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
+
+    @property
+    def frame_count(self) -> int:
+        """Frames in the solved range, one per time code."""
+        return round(self.end - self.start) + 1
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of the solve (the stage's timeCodesPerSecond)."""
+        return self.time_codes_per_second
+
+    def time_codes(self) -> np.ndarray:
+        """``(F,)`` time codes of the solved frames."""
+        return self.start + np.arange(self.frame_count, dtype=float)
+
+
+@dataclass(eq=False)
+class SolvedFighter:
+    """One fighter of a solved shot as UsdSkel composes it: world joints, its capsule body and
+    the labels of the actions it may launch."""
+
+    path: str
+    """Prim path of the fighter's SkelRoot (matches :attr:`Event.actor` / ``target``)."""
+    team: str
+    """Team name; every fighter of a team gets the team's colour."""
+    gpos: np.ndarray
+    """``(F, J, 3)`` world joint positions per frame, metres, Y up."""
+    capsule_joints: np.ndarray
+    """``(C, 2)`` int joint indices of each capsule's two ends (equal for a sphere)."""
+    capsule_radii: np.ndarray
+    """``(C,)`` capsule radii, metres."""
+    head: int = -1
+    """Joint index above which the overlay label sits; ``-1`` uses the highest joint."""
+    capsule_t: np.ndarray | None = None
+    """``(C, 2)`` where each capsule's axis starts and ends along its joint pair (0 at the
+    first joint, 1 at the second; the physics body model runs heads and fists past their
+    joints); ``None`` means ``(0, 1)``, joint to joint."""
+
+    action_labels: dict[str, str] = field(default_factory=dict)
+    """Label of each action name the fighter may launch (``a0042`` -> ``jab``), for the overlay;
+    names missing here are shown as they are."""
+    joint_tokens: tuple[str, ...] = ()
+    """The Skeleton's joint tokens, in the order of the joint axis (empty when built from
+    arrays without them)."""
+    parents: np.ndarray | None = None
+    """``(J,)`` int parent index of each joint, -1 for roots (``None`` when not read)."""
+    lrot: np.ndarray | None = None
+    """``(F, J, 4)`` local joint rotations ``xyzw`` per frame as UsdSkel composes them (read
+    on request: ``read_solved(..., local_rotations=True)``), else ``None``."""
+
+    def __post_init__(self) -> None:
+        self.gpos = np.asarray(self.gpos, dtype=float)
+        self.capsule_joints = np.asarray(self.capsule_joints, dtype=np.int64).reshape(-1, 2)
+        self.capsule_radii = np.asarray(self.capsule_radii, dtype=float).reshape(-1)
+        if self.capsule_t is None:
+            self.capsule_t = np.tile([0.0, 1.0], (self.capsule_joints.shape[0], 1))
+        self.capsule_t = np.asarray(self.capsule_t, dtype=float).reshape(-1, 2)
+
+    def capsule_ends(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(C, 3)`` start and end points of every capsule axis at frame index ``frame``, metres."""
+        first = self.gpos[frame][self.capsule_joints[:, 0]]
+        second = self.gpos[frame][self.capsule_joints[:, 1]]
+        start = first + self.capsule_t[:, :1] * (second - first)
+        end = first + self.capsule_t[:, 1:] * (second - first)
+        return start, end
+
+    @property
+    def name(self) -> str:
+        """The last element of :attr:`path` (``/World/Red1`` -> ``Red1``)."""
+        return self.path.rstrip("/").rsplit("/", 1)[-1]
+
+
+@dataclass(eq=False)
+class SolvedCamera:
+    """A camera per frame: where it is, what it looks at, which way is up, and its lens."""
+
+    position: np.ndarray
+    """``(F, 3)`` eye positions, metres, Y up."""
+    target: np.ndarray
+    """``(F, 3)`` points looked at, metres, Y up."""
+    up: np.ndarray
+    """``(F, 3)`` up vectors (need not be orthogonal to the view direction)."""
+    fov_deg: np.ndarray
+    """``(F,)`` vertical field of view, degrees."""
+    name: str = "auto"
+    """Where it came from: ``auto`` or the UsdGeom.Camera prim path."""
+
+    def __post_init__(self) -> None:
+        self.position = np.asarray(self.position, dtype=float).reshape(-1, 3)
+        self.target = np.asarray(self.target, dtype=float).reshape(-1, 3)
+        self.up = np.asarray(self.up, dtype=float).reshape(-1, 3)
+        self.fov_deg = np.asarray(self.fov_deg, dtype=float).reshape(-1)
+
+
+@dataclass(eq=False)
+class SolvedShot:
+    """A solved shot read back (:func:`usdfight.usd.solved.read_solved`), or built from arrays:
+    what the preview renders and the benchmarks measure. Metres, Y up, seconds."""
+
+    name: str
+    """Shot name for headers and titles (the solved file's stem)."""
+    time_codes: np.ndarray
+    """``(F,)`` stage time code of each frame (``1001.0, 1002.0, ...``)."""
+    fps: float
+    """Frames per second (the stage's timeCodesPerSecond)."""
+    fighters: list[SolvedFighter]
+    """Every fighter, in the shot's order."""
+    events: list[Event] = field(default_factory=list)
+    """Every event; :attr:`Event.time` is seconds from the first frame."""
+    camera: SolvedCamera | None = None
+    """A stage camera to render through, or ``None`` for the automatic one."""
+
+    def __post_init__(self) -> None:
+        self.time_codes = np.asarray(self.time_codes, dtype=float).reshape(-1)
+
+    @property
+    def frame_count(self) -> int:
+        """Number of frames F."""
+        return int(self.time_codes.shape[0])
+
+    def teams(self) -> list[str]:
+        """Team names in order of first appearance."""
+        return list(dict.fromkeys(fighter.team for fighter in self.fighters))
+
+    def frame_seconds(self) -> np.ndarray:
+        """``(F,)`` seconds of each frame from the first, ``(tc - tc[0]) / fps``."""
+        return (self.time_codes - self.time_codes[0]) / self.fps

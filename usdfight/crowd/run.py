@@ -9,7 +9,7 @@ as in the paper's experiments. The work folder of ``-o out/shot_solved.usda`` is
 ``out/shot_solved.work``: it holds the completed windows while a solve runs (so ``--resume``
 can continue after a crash, even one while the result is being written) and is removed
 once the result is written (:func:`finished`). This module works on
-the records of a read shot (``usdfight.usd.shot.ShotSetup``) and never imports ``pxr``.
+the records of a read shot (``usdfight.records.ShotSetup``) and never imports ``pxr``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Capsule bodies sized from a skeleton, their proxy mesh, and capsule-capsule distances.
+"""Capsule bodies sized from a skeleton, and capsule-capsule distances (their mesh is
+:mod:`usdfight.physics.capsules`).
 
 Paper section 6 models the bodies "by spheres and cylinders to reduce the computational cost
 of collision detections". Here every body segment is a capsule (a sphere swept along a line
@@ -38,7 +39,6 @@ of a part but are still held to the floors.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -342,70 +342,6 @@ def max_penetration(bodies: list[BodyModel], gposes: list[np.ndarray]) -> np.nda
     return deepest
 
 
-class CapsuleMesh(NamedTuple):
-    """A triangle-and-quad mesh of a body's capsules, rigidly bound one joint per vertex."""
-
-    points: np.ndarray
-    """``(V, 3)`` vertex positions, metres."""
-    face_vertex_counts: np.ndarray
-    """``(P,)`` int vertices per face (3 or 4)."""
-    face_vertex_indices: np.ndarray
-    """``(sum counts,)`` int vertex indices, counter-clockwise seen from outside."""
-    joint_of_vertex: np.ndarray
-    """``(V,)`` int joint each vertex is bound to (weight 1)."""
-
-
-def capsule_mesh(body: BodyModel, gpos: np.ndarray, around: int = 12,
-                 rings_per_cap: int = 4) -> CapsuleMesh:
-    """Proxy mesh of ``body`` posed at world joint positions ``gpos`` ``(J, 3)`` (the bind pose).
-
-    Each capsule has ``around`` vertices per ring, ``rings_per_cap`` rings per hemisphere
-    and a pole vertex at each end.
-    """
-    ends_a, ends_b = segment_ends(body, np.asarray(gpos, dtype=float))
-    theta = 2.0 * np.pi * np.arange(around) / around
-    # Latitudes from the a pole to the b pole; the two caps share no ring, the middle is the
-    # cylinder between the last ring of cap a and the first of cap b.
-    lat_a = -0.5 * np.pi + 0.5 * np.pi * np.arange(1, rings_per_cap + 1) / rings_per_cap
-    lat_b = 0.5 * np.pi * np.arange(0, rings_per_cap) / rings_per_cap
-    points, counts, indices, owners = [], [], [], []
-    base = 0
-    for s in range(body.segment_count):
-        a, b, radius = ends_a[s], ends_b[s], float(body.radius[s])
-        axis = b - a
-        length = float(np.linalg.norm(axis))
-        d = axis / length if length > 1e-9 else np.array([0.0, 1.0, 0.0])
-        helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-        u = np.cross(d, helper)
-        u /= np.linalg.norm(u)
-        v = np.cross(d, u)
-        ring_dirs = np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * v
-        verts = [a - radius * d]
-        for centre, lats in ((a, lat_a), (b, lat_b)):
-            for lat in lats:
-                verts.extend(centre + radius * (np.cos(lat) * ring_dirs + np.sin(lat) * d))
-        verts.append(b + radius * d)
-        ring_count = 2 * rings_per_cap
-        top = 1 + ring_count * around
-        for k in range(around):
-            k2 = (k + 1) % around
-            counts.append(3)
-            indices.extend([base, base + 1 + k2, base + 1 + k])
-            for ring in range(ring_count - 1):
-                r0 = base + 1 + ring * around
-                r1 = r0 + around
-                counts.append(4)
-                indices.extend([r0 + k, r0 + k2, r1 + k2, r1 + k])
-            last = base + 1 + (ring_count - 1) * around
-            counts.append(3)
-            indices.extend([last + k, last + k2, base + top])
-        points.extend(verts)
-        owners.extend([int(body.bind_joint[s])] * len(verts))
-        base += len(verts)
-    return CapsuleMesh(np.asarray(points, dtype=float), np.asarray(counts, dtype=np.int64),
-                       np.asarray(indices, dtype=np.int64), np.asarray(owners, dtype=np.int64))
-
-
 def fighter_bodies(motions: list, fighters: list) -> list[BodyModel]:
     """Capsule bodies of ``motions`` (FighterMotion), each with its fighter's radius overrides.
 
@@ -415,3 +351,50 @@ def fighter_bodies(motions: list, fighters: list) -> list[BodyModel]:
     """
     overrides = {f.path: dict(f.body_radii) for f in fighters}
     return [body_capsules(m.skeleton, m.joints, overrides.get(m.fighter)) for m in motions]
+
+
+_TORSO_WORDS = ("hip", "spine", "chest", "torso", "pelvis", "neck", "abdomen", "back")
+_HEAD_RADIUS_M = 0.11
+_TORSO_RADIUS_M = 0.11
+
+
+def bone_capsules(skeleton: Skeleton, head: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """One capsule per bone: ``(C, 2)`` joint pairs and ``(C,)`` radii in metres.
+
+    Bones shorter than 2 cm are skipped. Torso bones (names with hip, spine, chest, neck)
+    are 11 cm thick; limbs get 12 % of their length, between 3.5 and 8 cm; ``head`` (a joint
+    index, ``-1`` for none) gets an 11 cm sphere.
+    """
+    lengths = skeleton.bone_lengths()
+    pairs, radii = [], []
+    for joint, parent in enumerate(skeleton.parents):
+        if parent < 0 or lengths[joint] < 0.02:
+            continue
+        name = skeleton.names[joint].lower()
+        parent_name = skeleton.names[parent].lower()
+        torso = any(word in name or word in parent_name for word in _TORSO_WORDS) and not any(
+            limb in name for limb in ("leg", "arm", "shoulder", "clavicle", "thigh"))
+        radius = _TORSO_RADIUS_M if torso else float(np.clip(0.12 * lengths[joint], 0.035, 0.08))
+        pairs.append((int(parent), joint))
+        radii.append(radius)
+    if head >= 0:
+        pairs.append((head, head))
+        radii.append(_HEAD_RADIUS_M)
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2), np.array(radii, dtype=float)
+
+
+def fighter_capsules(skeleton: Skeleton,
+                     joints: JointMap | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The capsule body of a fighter: ``(C, 2)`` joint pairs, ``(C, 2)`` axis ends along each
+    pair (0 at the first joint, 1 at the second) and ``(C,)`` radii in metres.
+
+    With a joint map this is the physics body model (:func:`body_capsules`), so the preview
+    draws the bodies physics collides; without one, :func:`bone_capsules`.
+    """
+    if joints is not None:
+        model = body_capsules(skeleton, joints)
+        pairs = np.stack([model.joint_a, model.joint_b], axis=-1).astype(np.int64)
+        along = np.stack([model.t_a, model.t_b], axis=-1).astype(float)
+        return pairs, along, np.asarray(model.radius, dtype=float)
+    pairs, radii = bone_capsules(skeleton)
+    return pairs, np.tile([0.0, 1.0], (pairs.shape[0], 1)), radii

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from usdfight.preview.shot import PreviewCamera
+from usdfight.records import SolvedCamera
 
 _TRUNCATE = 3.0
 """Gaussian support in standard deviations (scipy's ``truncate``)."""
@@ -30,7 +30,7 @@ def view_basis(position: np.ndarray, target: np.ndarray,
     return right, true_up, forward
 
 
-def project(camera: PreviewCamera, frame: int, points: np.ndarray, width: int,
+def project(camera: SolvedCamera, frame: int, points: np.ndarray, width: int,
             height: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates ``(N, 2)`` (x right, y down, origin top left) and depths ``(N,)``, metres.
 
@@ -73,7 +73,7 @@ def view_direction(points: np.ndarray, elevation_deg: float) -> np.ndarray:
 
 def auto_camera(points: np.ndarray, fps: float, aspect: float, fov_deg: float = 35.0,
                 elevation_deg: float = 15.0, margin_m: float = 0.15, min_distance_m: float = 3.0,
-                smoothing_s: float = 0.5) -> PreviewCamera:
+                smoothing_s: float = 0.5) -> SolvedCamera:
     """A camera per frame framing every point of ``points`` ``(F, N, 3)`` (metres, Y up).
 
     ``aspect`` is width over height; ``margin_m`` pads every point (capsule radii and air);
@@ -106,5 +106,5 @@ def auto_camera(points: np.ndarray, fps: float, aspect: float, fov_deg: float = 
         needed = maximum_filter1d(needed, 2 * support + 1, mode="nearest")
         needed = gaussian_filter1d(needed, sigma, mode="nearest", truncate=_TRUNCATE)
     position = centre - needed[:, None] * forward
-    return PreviewCamera(position, centre, np.tile(up, (frames, 1)),
+    return SolvedCamera(position, centre, np.tile(up, (frames, 1)),
                          np.full(frames, float(fov_deg)), name="auto")

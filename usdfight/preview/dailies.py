@@ -1,15 +1,14 @@
 """Render a shot to dailies: numbered frames, an optional contact sheet and an optional movie.
 
-:func:`render_preview` works on a :class:`~usdfight.preview.shot.PreviewShot` (arrays);
-:func:`preview_solved` reads a solved shot first (the ``usdfight preview`` verb and
-``usdfight solve --preview`` call it). Frames are PNG (``preview.1001.png``), or EXR with
-``exr=True``; the contact sheet and the movie are made from the same rendered pixels.
+:func:`render_preview` works on a :class:`~usdfight.records.SolvedShot` (arrays, read by
+:func:`usdfight.usd.solved.read_solved`; :func:`usdfight.api.preview` does both, and this
+package never opens USD). Frames are PNG (``preview.1001.png``), or EXR with ``exr=True``;
+the contact sheet and the movie are made from the same rendered pixels.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from usdfight.errors import BadUsage
-from usdfight.preview.shot import PreviewShot
+from usdfight.records import SolvedShot
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +90,7 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def select_frames(shot: PreviewShot, frames: tuple[float, float] | None, every: int) -> np.ndarray:
+def select_frames(shot: SolvedShot, frames: tuple[float, float] | None, every: int) -> np.ndarray:
     """Frame indices of ``shot`` inside the time code range ``frames``, every ``every``-th."""
     if every < 1:
         raise BadUsage(f"--every {every}: give a whole number of frames, 1 or more")
@@ -106,7 +105,7 @@ def select_frames(shot: PreviewShot, frames: tuple[float, float] | None, every: 
     return chosen[::every]
 
 
-def render_preview(shot: PreviewShot, options: PreviewOptions,
+def render_preview(shot: SolvedShot, options: PreviewOptions,
                    progress: Progress | None = None) -> PreviewOutputs:
     """Render ``shot`` as ``options`` say; returns the files written.
 
@@ -185,11 +184,3 @@ def render_preview(shot: PreviewShot, options: PreviewOptions,
     log.info("preview of %s: %d frames in %.1f s", shot.name, len(outputs.frames), outputs.seconds)
     return outputs
 
-
-def preview_solved(path: str | os.PathLike, options: PreviewOptions,
-                   progress: Progress | None = None) -> PreviewOutputs:
-    """Read the solved shot at ``path`` (only the frames asked for) and render it."""
-    from usdfight.usd.solved import read_solved
-
-    shot = read_solved(path, camera=options.camera, frames=options.frames)
-    return render_preview(shot, options, progress)

@@ -1,4 +1,4 @@
-"""Off-screen pyvista rendering of a :class:`~usdfight.preview.shot.PreviewShot`, frame by frame.
+"""Off-screen pyvista rendering of a :class:`~usdfight.records.SolvedShot`, frame by frame.
 
 The scene is built once: one capsule mesh per fighter (coloured by team), a floor with a
 one-metre grid, blob contact shadows, optional text labels and pools of event bursts (a warm
@@ -25,9 +25,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from usdfight.physics.capsules import capsule_template, pose_capsules
 from usdfight.preview.camera import auto_camera, project
-from usdfight.preview.capsules import capsule_faces, capsule_template, pose_capsules
-from usdfight.preview.shot import PreviewCamera, PreviewShot
+from usdfight.preview.capsules import capsule_faces
+from usdfight.records import SolvedCamera, SolvedShot
 
 if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                              or os.environ.get("WAYLAND_DISPLAY")):
@@ -166,7 +167,7 @@ _CROWD_LABEL_SECONDS = (0.3, 1.2)
 """How long before and after a hit a crowd fighter's label shows, seconds."""
 
 
-def annotate(shot: PreviewShot) -> FrameAnnotations:
+def annotate(shot: SolvedShot) -> FrameAnnotations:
     """Per-frame labels, damage and flashes from the shot's events."""
     frames, fighter_count = shot.frame_count, len(shot.fighters)
     index = {fighter.path: i for i, fighter in enumerate(shot.fighters)}
@@ -213,8 +214,8 @@ def annotate(shot: PreviewShot) -> FrameAnnotations:
 class FrameRenderer:
     """Renders frames of one shot; build once, then call :meth:`render` per frame index."""
 
-    def __init__(self, shot: PreviewShot, size: tuple[int, int] = (640, 360),
-                 camera: PreviewCamera | None = None, overlay: bool = True,
+    def __init__(self, shot: SolvedShot, size: tuple[int, int] = (640, 360),
+                 camera: SolvedCamera | None = None, overlay: bool = True,
                  off_screen: bool = True, anti_aliasing: bool = False,
                  segments: int = 12, rings: int = 3) -> None:
         """``size`` is (width, height) pixels; ``camera`` defaults to the shot's, else automatic."""

@@ -12,7 +12,7 @@ import os
 import sys
 
 from usdfight.errors import BadUsage
-from usdfight.preview.shot import PreviewShot
+from usdfight.records import SolvedShot
 
 
 def has_display() -> bool:
@@ -29,7 +29,7 @@ def require_display() -> None:
                        "run it on a workstation, or drop --show to render frames off-screen")
 
 
-def show(shot: PreviewShot, size: tuple[int, int] = (1280, 720), loop: bool = True) -> int:
+def show(shot: SolvedShot, size: tuple[int, int] = (1280, 720), loop: bool = True) -> int:
     """Open the interactive window on ``shot``; returns the number of frames played.
 
     With ``loop`` playback wraps around until the window is closed; without it the window

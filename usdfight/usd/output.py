@@ -9,7 +9,7 @@ set that nothing yet sublayers):
   new ``def Skeleton "FightSkeleton"``, or ``"Skeleton"`` when the SkelRoot has none) gets
   SkelBindingAPI and ``skel:animationSource`` to a ``SkelAnimation "FightAnimation"`` with
   translations, rotations and scales on every solved time code; a ``Mesh "FightProxy"`` of
-  the fighter's capsules (:mod:`usdfight.physics.bodies`) is skinned rigidly, one joint per
+  the fighter's capsules (:mod:`usdfight.physics.capsules`) is skinned rigidly, one joint per
   vertex, with an identity ``geomBindTransform``. The animation is authored in the Skeleton's
   space: the SkelRoot's placement is undone so the composed joints land on the solved world
   motion. ``customLayerData["summary"]`` holds the fighter's summary;
@@ -41,9 +41,9 @@ import usdfight
 from usdfight.errors import BadInput
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import rest_positions
-from usdfight.physics.bodies import capsule_mesh, fighter_bodies
-from usdfight.records import BoutResult, Event, FighterMotion
-from usdfight.usd.shot import ShotSetup
+from usdfight.physics.bodies import fighter_bodies
+from usdfight.physics.capsules import capsule_mesh
+from usdfight.records import BoutResult, Event, FighterMotion, ShotSetup
 from usdfight.usd.skel import (
     author_animation,
     author_skeleton,

@@ -1,4 +1,4 @@
-"""Reading a fight shot stage into a :class:`ShotSetup`: fighters, libraries, styles, range.
+"""Reading a fight shot stage into a :class:`~usdfight.records.ShotSetup`: fighters, libraries, styles, range.
 
 A shot is a composed stage holding fighters (SkelRoots with ``FightAvatarAPI``), the motion
 libraries and styles they point at (usually brought in by sublayers or references), stage
@@ -28,7 +28,6 @@ import hashlib
 import logging
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +35,7 @@ from pxr import Tf, Usd, UsdGeom, UsdSkel
 
 from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
-from usdfight.records import Fighter, MotionLibrary, Style
+from usdfight.records import Fighter, FighterRig, MotionLibrary, ShotSetup, Style
 from usdfight.rules import MAX_SEARCH_DEPTH, check_start_separation
 from usdfight.usd.skel import up_axis_rotation
 from usdfight.usd.stage import (
@@ -54,78 +53,6 @@ log = logging.getLogger(__name__)
 MAX_FLOOR_EXTENT_M = 100000.0
 """Farthest from the origin a fighter may start, metres (beyond it 32-bit USD points lose
 centimetres and the shot is surely mis-scaled)."""
-
-
-@dataclass(frozen=True)
-class FighterRig:
-    """Where a fighter's animation goes in the shot's prim hierarchy."""
-
-    skel_root: str
-    """Prim path of the fighter's SkelRoot."""
-    skeleton: str
-    """Prim path of the first Skeleton under it, ``""`` when it has none."""
-    joints: tuple[str, ...]
-    """That Skeleton's joint tokens (empty when none)."""
-    skel_root_to_world: np.ndarray
-    """``(4, 4)`` row-vector local-to-world matrix of the SkelRoot at the first frame, stage
-    units."""
-    skeleton_to_world: np.ndarray
-    """``(4, 4)`` the same for the Skeleton (equal to the SkelRoot's when none)."""
-
-
-@dataclass
-class ShotSetup:
-    """Everything a solve needs from a shot stage, as plain records."""
-
-    path: str
-    """The shot file."""
-    fighters: list[Fighter]
-    """The fighters in a stable order (see the module docstring)."""
-    libraries: dict[str, MotionLibrary]
-    """Motion libraries by library prim path (including reaction libraries)."""
-    styles: dict[str, Style]
-    """The fighters' styles by style prim path."""
-    start: float
-    """First time code to solve."""
-    end: float
-    """Last time code to solve, inclusive."""
-    time_codes_per_second: float
-    """The stage's timeCodesPerSecond, which is also the solve's frame rate."""
-    frames_per_second: float
-    """The stage's framesPerSecond (playback rate authored on the output)."""
-    up_axis: str
-    """The stage's upAxis, ``"Y"`` or ``"Z"``."""
-    metres_per_unit: float
-    """The stage's metersPerUnit."""
-    seed: int
-    """Seed of every random choice."""
-    default_prim: str = ""
-    """Name of the stage's default prim, ``""`` when none."""
-    shot_prim: str = ""
-    """Path of the FightShot prim, ``""`` when the shot has none."""
-    settings: dict = field(default_factory=dict)
-    """The FightShot's other settings (``grouping_radius`` metres, ``regroup_interval``
-    seconds, ``workers``)."""
-    rigs: dict[str, FighterRig] = field(default_factory=dict)
-    """Per fighter prim path, where its animation is written."""
-    input_files: tuple[str, ...] = ()
-    """Absolute paths of every layer file the composed shot uses (never to be written)."""
-    input_hash: str = ""
-    """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
-
-    @property
-    def frame_count(self) -> int:
-        """Frames in the solved range, one per time code."""
-        return round(self.end - self.start) + 1
-
-    @property
-    def fps(self) -> float:
-        """Frames per second of the solve (the stage's timeCodesPerSecond)."""
-        return self.time_codes_per_second
-
-    def time_codes(self) -> np.ndarray:
-        """``(F,)`` time codes of the solved frames."""
-        return self.start + np.arange(self.frame_count, dtype=float)
 
 
 def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None,

@@ -1,11 +1,14 @@
-"""Reading a solved shot (``shot_solved.usda``) into a :class:`~usdfight.preview.shot.PreviewShot`.
+"""The one reader of solved shots: ``shot_solved.usda`` into a
+:class:`~usdfight.records.SolvedShot` (joints, capsule bodies, events, a camera).
 
 The composed stage is read the way any DCC would: fighters are the prims with
 ``FightAvatarAPI`` (team from ``fight:team``), each drawn from its Skeleton's joint world
 transforms as UsdSkel computes them (``UsdSkel.Cache`` and ``SkeletonQuery``, stage and cache
-kept alive while querying); events are the ``FightEvent`` prims; frames are the stage's
-start to end time codes, one per time code. Everything is turned into metres, Y up, and
-seconds from the first frame here, once. A named ``UsdGeom.Camera`` is sampled per frame.
+kept alive while querying), optionally with the joints' local rotations (what the physics
+benchmark judges the written motion by); events are the ``FightEvent`` prims; frames are
+the stage's start to end time codes, one per time code. Everything is turned into metres,
+Y up, and seconds from the first frame here, once. A named ``UsdGeom.Camera`` is sampled per
+frame. The preview renders what this returns and never opens USD itself.
 """
 
 from __future__ import annotations
@@ -16,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdSkel
+from scipy.spatial.transform import Rotation
 
 from usdfight.errors import BadInput, JointsNotFound, MalformedStage
 from usdfight.motion.skeleton import Skeleton
-from usdfight.preview.capsules import fighter_capsules
-from usdfight.preview.shot import PreviewCamera, PreviewFighter, PreviewShot
-from usdfight.records import EVENT_KINDS, Event
+from usdfight.physics.bodies import fighter_capsules
+from usdfight.records import EVENT_KINDS, Event, SolvedCamera, SolvedFighter, SolvedShot
 from usdfight.usd.stage import (
     attribute_value,
     open_stage,
@@ -43,10 +46,13 @@ def to_core_points(points: np.ndarray, up_axis: str, metres_per_unit: float) -> 
 
 
 def read_solved(path: str | os.PathLike, camera: str | None = None,
-                frames: tuple[float, float] | None = None) -> PreviewShot:
+                frames: tuple[float, float] | None = None,
+                local_rotations: bool = False) -> SolvedShot:
     """The solved shot at ``path`` as arrays; ``camera`` names a UsdGeom.Camera prim to use.
 
-    ``frames`` (first, last time code, inclusive) limits the frames read. Raises
+    ``frames`` (first, last time code, inclusive) limits the frames read; with
+    ``local_rotations`` every fighter's :attr:`~usdfight.records.SolvedFighter.lrot` is read
+    too (UsdSkel's composed local joint transforms, scale removed). Raises
     :class:`MalformedStage` when the stage has no fighter or a fighter has no skeleton, and
     :class:`BadInput` for a camera path that is not a Camera or a range outside the shot.
     """
@@ -70,7 +76,7 @@ def read_solved(path: str | os.PathLike, camera: str | None = None,
     cache = UsdSkel.Cache()
     memo: dict = {}  # bodies per skeleton and labels per library, shared by fighters
     fighters = [_read_fighter(path, stage, cache, memo, prim, time_codes, up_axis,
-                              metres_per_unit)
+                              metres_per_unit, local_rotations)
                 for prim in fighter_prims]
     events = _read_events(stage, time_codes[0], time_codes_per_second, up_axis, metres_per_unit)
     preview_camera = None
@@ -78,12 +84,14 @@ def read_solved(path: str | os.PathLike, camera: str | None = None,
         preview_camera = read_camera(stage, path, camera, time_codes, up_axis, metres_per_unit)
     name = Path(path).stem
     name = name.removesuffix("_solved")
-    return PreviewShot(name, time_codes, time_codes_per_second, fighters, events, preview_camera)
+    return SolvedShot(name, time_codes, time_codes_per_second, fighters, events, preview_camera)
 
 
 def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, memo: dict, prim: Usd.Prim,
-                  time_codes: np.ndarray, up_axis: str, metres_per_unit: float) -> PreviewFighter:
-    """World joint positions ``(F, J, 3)`` (metres, Y up) and the capsule body of one fighter."""
+                  time_codes: np.ndarray, up_axis: str, metres_per_unit: float,
+                  local_rotations: bool) -> SolvedFighter:
+    """World joint positions ``(F, J, 3)`` (metres, Y up), the capsule body and, when asked,
+    the local joint rotations ``(F, J, 4)`` of one fighter."""
     root = UsdSkel.Root(prim)
     if not root:
         raise MalformedStage(f"{path}: fighter {prim.GetPath()} is a {prim.GetTypeName() or 'typeless prim'}, "
@@ -99,9 +107,14 @@ def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, memo: dict, prim
                              f"{prim.GetPath()} is invalid (check its joints and transforms)")
     tokens = [str(token) for token in query.GetJointOrder()]
     gpos = np.empty((time_codes.size, len(tokens), 3))
+    local = np.empty((time_codes.size, len(tokens), 4, 4)) if local_rotations else None
     for frame, time_code in enumerate(time_codes.tolist()):
-        world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(time_code)))
+        time = Usd.TimeCode(time_code)
+        world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(time))
         gpos[frame] = np.array(world, dtype=float).reshape(-1, 4, 4)[:, 3, :3]
+        if local is not None:
+            local[frame] = np.array(query.ComputeJointLocalTransforms(time),
+                                    dtype=float).reshape(-1, 4, 4)
     gpos = to_core_points(gpos, up_axis, metres_per_unit)
     skeleton = _core_skeleton(query, tokens, up_axis, metres_per_unit)
     body_key = ("body", tuple(tokens), np.round(skeleton.offsets, 6).tobytes())
@@ -111,8 +124,17 @@ def _read_fighter(path, stage: Usd.Stage, cache: UsdSkel.Cache, memo: dict, prim
     joints, pairs, along, radii = memo[body_key]
     team = str(attribute_value(prim, "fight:team", "") or "")
     head = joints.head if joints is not None else -1
-    return PreviewFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along,
-                          _action_labels(stage, prim, memo))
+    return SolvedFighter(str(prim.GetPath()), team, gpos, pairs, radii, head, along,
+                         _action_labels(stage, prim, memo), tuple(tokens), skeleton.parents,
+                         None if local is None else _rotations(local))
+
+
+def _rotations(local: np.ndarray) -> np.ndarray:
+    """``(F, J, 4)`` unit quaternions ``xyzw`` of ``(F, J, 4, 4)`` row-vector USD matrices."""
+    # USD matrices act on row vectors: the rotation is the transpose of the 3x3 block.
+    blocks = np.swapaxes(local[..., :3, :3], -1, -2).reshape(-1, 3, 3)
+    blocks /= np.linalg.norm(blocks, axis=-2, keepdims=True)  # drop any scale
+    return Rotation.from_matrix(blocks).as_quat().reshape(local.shape[:2] + (4,))
 
 
 def _action_labels(stage: Usd.Stage, prim: Usd.Prim, memo: dict) -> dict[str, str]:
@@ -201,7 +223,7 @@ def _read_events(stage: Usd.Stage, first_time_code: float, time_codes_per_second
 
 
 def read_camera(stage: Usd.Stage, path, camera_path: str, time_codes: np.ndarray,
-                up_axis: str, metres_per_unit: float) -> PreviewCamera:
+                up_axis: str, metres_per_unit: float) -> SolvedCamera:
     """Sample the UsdGeom.Camera at ``camera_path`` at every time code (metres, Y up).
 
     The vertical field of view comes from the camera's vertical aperture and focal length;
@@ -227,4 +249,4 @@ def read_camera(stage: Usd.Stage, path, camera_path: str, time_codes: np.ndarray
     position = to_core_points(np.array(positions), up_axis, metres_per_unit)
     target = to_core_points(np.array(targets), up_axis, metres_per_unit)
     up = to_core_points(np.array(ups), up_axis, 1.0)
-    return PreviewCamera(position, target, up, np.array(fovs), name=camera_path)
+    return SolvedCamera(position, target, up, np.array(fovs), name=camera_path)
