@@ -7,8 +7,9 @@ window start the fighters are split into fight groups of two to four of at most 
 The groups of a window run here, on a process pool or on Dask
 (:mod:`~usdfight.crowd.parallel`), or as farm tasks (:mod:`~usdfight.crowd.tasks`), and the
 result is the same bytes every way. :mod:`~usdfight.crowd.solve` drives it and keeps every
-completed window in a work folder so a killed solve resumes; :mod:`~usdfight.crowd.run` is
-its command-line glue::
+completed window in a work folder so a killed solve resumes; :mod:`~usdfight.crowd.run` ties
+it to a read shot for :mod:`usdfight.api` (``solve_shot``, ``plan_tasks``, ``solve_task``,
+``assemble``), which the command line calls::
 
     usdfight solve stages/crowd/brawl.usda -o out/brawl_solved.usda            # every core
     usdfight solve brawl.usda -o out/brawl_solved.usda --workers 2 --json-progress

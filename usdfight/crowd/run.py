@@ -1,41 +1,45 @@
-"""The crowd side of the command line: when ``usdfight solve`` goes through the crowd solver,
-and the glue of ``--workers``, ``--scheduler``, ``--task``, ``--resume`` and
-``--json-progress``, ``plan-tasks`` and ``assemble``.
+"""A read shot through the crowd solver: when a solve needs it, and the glue between a
+:class:`~usdfight.records.ShotSetup` and the crowd solver, its farm tasks and their assembly
+(:mod:`usdfight.api` calls these; so can a farm wrapper).
 
-A shot of more than :data:`~usdfight.crowd.grouping.MAX_GROUP_SIZE` fighters, or any of the
-crowd options, is solved in planning windows with fight groups (:mod:`usdfight.crowd.solve`);
-a bout of two to four fighters without them is one game tree (``usdfight.plan.solve_bout``),
-as in the paper's experiments. The work folder of ``-o out/shot_solved.usda`` is
-``out/shot_solved.work``: it holds the completed windows while a solve runs (so ``--resume``
-can continue after a crash, even one while the result is being written) and is removed
-once the result is written (:func:`finished`). This module works on
-the records of a read shot (``usdfight.records.ShotSetup``) and never imports ``pxr``.
+A shot of more than :data:`~usdfight.crowd.grouping.MAX_GROUP_SIZE` fighters, or any crowd
+option (workers, a scheduler, resuming, or asking for it outright), is solved in planning
+windows with fight groups (:mod:`usdfight.crowd.solve`); a bout of two to four fighters
+without them is one game tree (``usdfight.plan.solve_bout``), as in the paper's
+experiments. The work folder of ``out/shot_solved.usda`` is ``out/shot_solved.work``: it
+holds the completed windows while a solve runs (so a resumed solve can continue after a
+crash, even one while the result is being written) and is removed once the result is
+written (:func:`finished`). Nothing here prints or imports ``pxr``.
 """
 
 from __future__ import annotations
 
-import argparse
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
 from usdfight import records
 from usdfight.crowd.grouping import MAX_GROUP_SIZE
-from usdfight.crowd.solve import CrowdSettings, WindowProgress, solve_crowd
+from usdfight.crowd.solve import CrowdSettings, WindowProgress, WorkFolder, solve_crowd
 from usdfight.crowd.tasks import assemble_tasks, plan_tasks, run_task, work_folder_for
 from usdfight.errors import BadInput
 
-CROWD_OPTIONS = ("workers", "scheduler", "task", "resume", "json_progress")
-"""``usdfight solve`` options that ask for the crowd solver."""
+WindowCallback = Callable[[WindowProgress], None]
+"""Hears every completed window of a crowd solve."""
 
 
-def crowd_requested(args: argparse.Namespace, setup) -> bool:
-    """Whether ``usdfight solve`` should go through the crowd solver for this shot."""
+def crowd_requested(setup: records.ShotSetup, *, workers: int | None = None,
+                    scheduler: str | None = None, resume: bool = False,
+                    crowd: bool = False) -> bool:
+    """Whether a solve of ``setup`` goes through the crowd solver: more fighters than one
+    group holds, or any crowd option given (``workers`` not None, a ``scheduler``,
+    ``resume``, or ``crowd``)."""
     if len(setup.fighters) > MAX_GROUP_SIZE:
         return True
-    return any(getattr(args, name, None) not in (None, False) for name in CROWD_OPTIONS)
+    return crowd or resume or workers is not None or bool(scheduler)
 
 
-def settings_from_setup(setup) -> CrowdSettings:
+def settings_from_setup(setup: records.ShotSetup) -> CrowdSettings:
     """Crowd settings from a read shot (the FightShot's grouping radius and regroup interval)."""
     shot = setup.settings or {}
     where = setup.shot_prim or setup.path
@@ -51,85 +55,63 @@ def settings_from_setup(setup) -> CrowdSettings:
                          grouping_radius=radius, regroup_interval=interval)
 
 
-def salt_of(setup) -> str:
+def salt_of(setup: records.ShotSetup) -> str:
     """What besides the records makes a work folder belong to one solve: the input hash and
     the frame range."""
     return f"{setup.input_hash}:{setup.start!r}:{setup.end!r}"
 
 
-def workers_of(args: argparse.Namespace, setup) -> int:
-    """``--workers`` when given, else the FightShot's ``fight:workers`` (0: every core)."""
-    given = getattr(args, "workers", None)
-    if given is not None:
-        return int(given)
+def workers_for(setup: records.ShotSetup, workers: int | None) -> int:
+    """``workers`` when given, else the FightShot's ``fight:workers`` (0: every core)."""
+    if workers is not None:
+        return int(workers)
     return int((setup.settings or {}).get("workers", 0) or 0)
 
 
-def solve_for_cli(args: argparse.Namespace, setup, out: str | Path, say: Callable[[str], None],
-                  emit: Callable[[str], None], frames_progress: Callable[[int], None] | None = None,
-                  solver=None) -> records.BoutResult | None:
-    """Run ``usdfight solve`` through the crowd solver; None when ``--task`` ran one farm
-    task (its work file is the whole output), else the shot's BoutResult.
-
-    ``say`` takes progress lines (stderr), ``emit`` the ``--json-progress`` lines (stdout),
-    ``frames_progress`` the frames completed (the solve verb's bar).
-    """
-    settings = settings_from_setup(setup)
-    work = work_folder_for(out)
-    workers = workers_of(args, setup)
-    scheduler = getattr(args, "scheduler", None)
-
-    def report(progress: WindowProgress) -> None:
-        if getattr(args, "json_progress", False):
-            emit(progress.as_json())
-        if frames_progress is not None:
-            frames_progress(progress.frames_done)
-
-    task = getattr(args, "task", None)
-    if task:
-        target, progress = run_task(task, setup.fighters, setup.libraries, settings, work,
-                                    salt=salt_of(setup), workers=workers, scheduler=scheduler,
-                                    solver=solver)
-        report(progress)
-        say(f"solve: task {task} wrote {target}")
-        return None
-    windows = settings.windows()
-    say(f"solve: crowd of {len(setup.fighters)} fighters in {len(windows)} windows of "
-        f"{settings.regroup_interval:g} s, {workers or 'every'} worker(s)"
-        + (f" on {scheduler}" if scheduler else ""))
-    return solve_crowd(setup.fighters, setup.libraries, settings, work_dir=work,
-                       workers=workers, scheduler=scheduler,
-                       resume=bool(getattr(args, "resume", False)), progress=report,
-                       solver=solver, salt=salt_of(setup), keep_work=True)
+def solve_shot(setup: records.ShotSetup, output: str | Path, *, workers: int | None = None,
+               scheduler: str | None = None, resume: bool = False,
+               progress: WindowCallback | None = None, solver=None) -> records.BoutResult:
+    """The shot's BoutResult from the crowd solver, its work folder beside ``output`` (kept
+    until :func:`finished`); ``resume`` continues from the last completed window."""
+    return solve_crowd(setup.fighters, setup.libraries, settings_from_setup(setup),
+                       work_dir=work_folder_for(output), workers=workers_for(setup, workers),
+                       scheduler=scheduler, resume=resume, progress=progress, solver=solver,
+                       salt=salt_of(setup), keep_work=True)
 
 
-def finished(args: argparse.Namespace, setup, out: str | Path) -> None:
-    """After ``usdfight solve`` wrote its result: remove the crowd work folder (kept until
-    then, so a solve killed while writing still resumes)."""
-    import shutil
+def solve_task(setup: records.ShotSetup, output: str | Path, task: str, *,
+               workers: int | None = None, scheduler: str | None = None,
+               solver=None) -> tuple[Path, WindowProgress]:
+    """Run one farm task of a plan made by :func:`plan_farm` (its shard of its window);
+    returns the shard file written and the window's progress record."""
+    return run_task(task, setup.fighters, setup.libraries, settings_from_setup(setup),
+                    work_folder_for(output), salt=salt_of(setup),
+                    workers=workers_for(setup, workers), scheduler=scheduler, solver=solver)
 
-    if crowd_requested(args, setup) and not getattr(args, "task", None):
-        shutil.rmtree(work_folder_for(out), ignore_errors=True)
+
+def finished(output: str | Path) -> None:
+    """After a crowd solve wrote ``output``: remove its work folder (kept until then, so a
+    solve killed while writing still resumes)."""
+    shutil.rmtree(work_folder_for(output), ignore_errors=True)
 
 
-def plan_for_cli(setup, shot: str, output: str, shards: int, solve_options: list[str]) -> dict:
-    """The tasks.json document of ``usdfight plan-tasks`` (its work folder is prepared by
+def plan_farm(setup: records.ShotSetup, shot: str, output: str, shards: int,
+              solve_options: list[str]) -> dict:
+    """The tasks.json document of a farm solve (its work folder is prepared by
     :func:`prepare_work_folder`)."""
     return plan_tasks(setup.fighters, setup.libraries, settings_from_setup(setup), shards,
                       shot, output, solve_options, salt=salt_of(setup))
 
 
-def prepare_work_folder(setup, document: dict) -> Path:
+def prepare_work_folder(document: dict) -> Path:
     """Create (empty) the farm work folder of a task plan, with its manifest."""
-    from usdfight.crowd.solve import WorkFolder
-
     folder = WorkFolder(document["work_dir"], document["fingerprint"])
     folder.start(fresh=True, extra={"shards": document["shards"],
                                     "windows": len(document["windows"])})
     return folder.path
 
 
-def assemble_for_cli(setup, document: dict) -> records.BoutResult:
+def assemble_farm(setup: records.ShotSetup, document: dict) -> records.BoutResult:
     """The shot's BoutResult from the finished farm tasks of a tasks.json document."""
     return assemble_tasks(setup.fighters, setup.libraries, settings_from_setup(setup),
                           document["work_dir"], int(document["shards"]), salt=salt_of(setup))
