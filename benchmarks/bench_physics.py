@@ -1,8 +1,10 @@
 """Contact physics on vs off: every figure of issue 7's "done when" list, side by side.
 
 Section 1, the solved shots (issue 7 measures these): every ``stages/demo/*.usda`` and
-``stages/scenarios/*.usda`` is planned once, then written twice through
-:func:`usdfight.usd.output.write_result`, kinematic (off) and with contact physics (on), and
+``stages/scenarios/*.usda`` is planned once (:func:`usdfight.api.plan_shot`), simulated with
+the physics policy of ``usdfight solve`` (:func:`usdfight.physics.shot.physics_inputs`), then
+written twice through :func:`usdfight.api.write_solved`, kinematic (off) and with contact
+physics (on), and
 each written shot is read back through UsdSkel (:func:`usdfight.usd.solved.read_solved`); every figure
 is measured on those read-back joints. The source capture is every take of the libraries the
 fighters use.
@@ -16,7 +18,8 @@ synthetic head hit every ``--hit-every`` seconds (alternately, 7 m/s). Run:
         [--seconds 20] [--gap 0.6 0.85] [--no-speed-limit] [--crowd SHOT]
 
 Section 3, a crowd shot (``--crowd stages/crowd/brawl.usda``, off by default): the shot is
-solved by ``usdfight solve --workers 2`` with and without physics, read back through UsdSkel,
+solved by :func:`usdfight.api.solve_shot` with two workers (``usdfight solve --workers 2``)
+with and without physics, read back through UsdSkel,
 and the deepest capsule penetration between any two fighters is measured per frame (pairs
 whose hips never come within :data:`CROWD_REACH_M` are skipped: their bodies cannot touch).
 
@@ -161,22 +164,17 @@ def measure_shot(shot: Path, work: Path, speed_limit: bool = True) -> dict:
 
     With ``speed_limit``, physics gets the source libraries' 99.9th percentile joint speeds.
     """
-    from usdfight import plan
-    from usdfight.physics.bodies import fighter_bodies
-    from usdfight.usd.output import write_result
-    from usdfight.usd.shot import read_shot
+    from usdfight import api
+    from usdfight.physics.shot import physics_inputs
     from usdfight.usd.solved import read_solved
 
-    setup = read_shot(shot)
+    setup = api.read_shot(shot)
     fps = setup.fps
-    kinematic = plan.solve_bout(setup.fighters, setup.libraries, setup.frame_count, fps,
-                                setup.seed)
+    kinematic = api.plan_shot(setup)
     motions = kinematic.motions
-    bodies = fighter_bodies(motions, setup.fighters)
-    source_p999 = {name: metrics.speed_percentile([t.lrot for t in library.takes], library.fps)
-                   for name, library in setup.libraries.items()}
-    limits = ([source_p999[f.library] for f in setup.fighters] if speed_limit
-              else None)
+    bodies, source_limits = physics_inputs(motions, setup.fighters, setup.libraries)
+    source_p999 = dict(zip((f.library for f in setup.fighters), source_limits))
+    limits = source_limits if speed_limit else None
     simulate_particles(motions, kinematic.events, fps, bodies=bodies,
                        speed_limits=limits)  # compile, warm caches
     start = time.process_time()
@@ -188,8 +186,7 @@ def measure_shot(shot: Path, work: Path, speed_limit: bool = True) -> dict:
                           ("on", dataclasses.replace(kinematic, motions=physical))):
         out = work / shot.stem / label / "shot_solved.usda"
         out.parent.mkdir(parents=True, exist_ok=True)
-        write_result(out, shot, setup, result, {"command": ["bench"], "input_hash": "",
-                                                "seed": setup.seed})
+        api.write_solved(out, shot, setup, result, ["bench"])
         fighters = {f.path: f for f in read_solved(out, local_rotations=True).fighters}
         written[label] = [fighters[m.fighter] for m in motions]
     gpos = {k: [w.gpos for w in v] for k, v in written.items()}
@@ -288,20 +285,17 @@ CROWD_REACH_M = 2.5
 
 def measure_crowd(shot: Path, work: Path) -> dict:
     """Penetration between any two fighters of a crowd shot solved off and on (section 3)."""
-    from usdfight.cli import main as cli
-    from usdfight.usd.shot import read_shot
+    from usdfight import api
     from usdfight.usd.solved import read_solved
 
-    setup = read_shot(shot)
+    setup = api.read_shot(shot)
     library_of = {f.path: setup.libraries[f.library] for f in setup.fighters}
     out = {}
-    for label, extra in (("off", ["--no-physics"]), ("on", [])):
+    for label, physics in (("off", False), ("on", True)):
         target = work / shot.stem / label / "shot_solved.usda"
         start = time.perf_counter()
-        code = cli(["solve", str(shot), "-o", str(target), "--workers", "2", "--quiet", *extra])
+        api.solve_shot(shot, target, workers=2, physics=physics)
         wall = time.perf_counter() - start
-        if code != 0:
-            raise SystemExit(f"usdfight solve {shot} exited {code}")
         fighters = {f.path: f for f in read_solved(target).fighters}
         paths = sorted(fighters)
         bodies = [body_capsules(library_of[p].skeleton, library_of[p].joints) for p in paths]
