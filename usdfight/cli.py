@@ -330,8 +330,6 @@ def _add_preview(sub) -> None:
 
 
 def _run_preview(args: argparse.Namespace) -> int:
-    if args.every < 1:
-        raise BadUsage(f"--every {args.every}: give a whole number of frames, 1 or more")
     if args.show:
         api.show(args.solved, frames=args.frames, size=args.size, camera=args.camera)
         return EXIT_OK

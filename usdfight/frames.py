@@ -9,6 +9,8 @@ as the API takes them (a ``(first, last)`` pair); no ``pxr``.
 
 from __future__ import annotations
 
+import numpy as np
+
 from usdfight.errors import BadInput
 
 FrameRange = tuple[float, float]
@@ -43,6 +45,13 @@ def frame_range(frames: FrameRange | str | None) -> FrameRange | None:
     except (TypeError, ValueError):
         raise BadInput(f"frames {frames!r}: give (first, last) time codes such as (1001, 1240)"
                        ) from None
+
+
+def in_range(time_codes: np.ndarray, frames: FrameRange) -> np.ndarray:
+    """``(F,)`` bool: which of ``time_codes`` ``(F,)`` lie in ``frames`` (inclusive, give or
+    take a millionth of a time code)."""
+    first, last = frames
+    return (time_codes >= first - 1e-6) & (time_codes <= last + 1e-6)
 
 
 def _time_code_text(value: float) -> str:

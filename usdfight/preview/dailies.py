@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from usdfight.errors import BadUsage
+from usdfight.frames import in_range
 from usdfight.records import SolvedShot
 
 log = logging.getLogger(__name__)
@@ -98,7 +99,7 @@ def select_frames(shot: SolvedShot, frames: tuple[float, float] | None, every: i
     chosen = np.arange(shot.frame_count)
     if frames is not None:
         first, last = frames
-        chosen = chosen[(codes >= first - 1e-6) & (codes <= last + 1e-6)]
+        chosen = chosen[in_range(codes, frames)]
         if chosen.size == 0:
             raise BadUsage(f"--frames {first:g}:{last:g} selects no frame of shot {shot.name} "
                            f"(it spans {codes[0]:g}:{codes[-1]:g})")

@@ -22,6 +22,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel
 from scipy.spatial.transform import Rotation
 
 from usdfight.errors import BadInput, JointsNotFound, MalformedStage
+from usdfight.frames import in_range
 from usdfight.motion.skeleton import Skeleton
 from usdfight.physics.bodies import fighter_capsules
 from usdfight.records import EVENT_KINDS, Event, SolvedCamera, SolvedFighter, SolvedShot
@@ -65,7 +66,7 @@ def read_solved(path: str | os.PathLike, camera: str | None = None,
     time_codes = np.arange(start, end + 0.5, 1.0)
     if frames is not None:
         first, last = frames
-        time_codes = time_codes[(time_codes >= first - 1e-6) & (time_codes <= last + 1e-6)]
+        time_codes = time_codes[in_range(time_codes, frames)]
         if time_codes.size == 0:
             raise BadInput(f"--frames {first:g}:{last:g} selects no frame of {path} (it spans "
                            f"{start:g}:{end:g})")
