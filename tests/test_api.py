@@ -117,3 +117,11 @@ def test_progress_lines_of_the_command_line_come_from_the_callback(capsys):
     assert err.getvalue().splitlines() == ["solve: reading shot.usda",
                                            "solve: 1 s of 2.0 s animated",
                                            "solve: 2 s of 2.0 s animated"]
+
+
+def test_the_shared_options_are_defined_once():
+    cli_source = (REPO / "usdfight" / "cli.py").read_text()
+    options_source = (REPO / "usdfight" / "cli_options.py").read_text()
+    for option in ("--frames", "--seed", "--json", "--quiet"):
+        assert f'"{option}"' not in cli_source, option
+        assert options_source.count(f'"{option}"') == 1, option
