@@ -1,4 +1,4 @@
-"""Reading a fight shot stage into a :class:`ShotSetup`: fighters, libraries, styles, range.
+"""Reading a fight shot stage into a :class:`~usdfight.records.ShotSetup`: fighters, libraries, styles, range.
 
 A shot is a composed stage holding fighters (SkelRoots with ``FightAvatarAPI``), the motion
 libraries and styles they point at (usually brought in by sublayers or references), stage
@@ -14,8 +14,9 @@ into plain records in metres, Y up, and seconds, so the solver never sees ``pxr`
 
 Bad input stops here with one line naming the prim (exit 2, nothing written): a missing or
 mistyped library or style, hit reactions found nowhere for a fighter whose opponents can
-attack, a depth of 0 or beyond :data:`MAX_SEARCH_DEPTH`, an empty or reversed frame range,
-fighters overlapping at the start (closer than :data:`MIN_START_SEPARATION_M`). Which
+attack, a depth of 0 or beyond :data:`usdfight.rules.MAX_SEARCH_DEPTH`, an empty or reversed frame range,
+fighters overlapping at the start (closer than
+:data:`usdfight.rules.MIN_START_SEPARATION_M`). Which
 libraries may lack attacks (runners in a chase) is the planner's call
 (:func:`usdfight.plan.solve_bout`). A fighter without ``fight:team`` is a team of its own
 (its prim path).
@@ -27,7 +28,6 @@ import hashlib
 import logging
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,8 @@ from pxr import Tf, Usd, UsdGeom, UsdSkel
 
 from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLarge
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
-from usdfight.records import Fighter, MotionLibrary, Style
+from usdfight.records import Fighter, FighterRig, MotionLibrary, ShotSetup, Style
+from usdfight.rules import MAX_REACTION_TIME, MAX_SEARCH_DEPTH, check_start_separation
 from usdfight.usd.skel import up_axis_rotation
 from usdfight.usd.stage import (
     missing_unit_metadata,
@@ -49,98 +50,9 @@ from usdfight.usd.styles import STYLE_ATTRIBUTES, WEIGHT_FIELDS
 
 log = logging.getLogger(__name__)
 
-MAX_SEARCH_DEPTH = 8
-"""Deepest search a style may ask for, plies; the benchmarks stop at 5."""
-MAX_REACTION_TIME = 1.0
-"""Longest reaction time a style may ask for, seconds (a fighter that slow cannot box)."""
 MAX_FLOOR_EXTENT_M = 100000.0
 """Farthest from the origin a fighter may start, metres (beyond it 32-bit USD points lose
 centimetres and the shot is surely mis-scaled)."""
-MIN_START_SEPARATION_M = 0.4
-"""Closest two fighters may start on the floor (about two torso radii), metres."""
-
-
-@dataclass(frozen=True)
-class FighterRig:
-    """Where a fighter's animation goes in the shot's prim hierarchy."""
-
-    skel_root: str
-    """Prim path of the fighter's SkelRoot."""
-    skeleton: str
-    """Prim path of the first Skeleton under it, ``""`` when it has none."""
-    joints: tuple[str, ...]
-    """That Skeleton's joint tokens (empty when none)."""
-    skel_root_to_world: np.ndarray
-    """``(4, 4)`` row-vector local-to-world matrix of the SkelRoot at the first frame, stage
-    units."""
-    skeleton_to_world: np.ndarray
-    """``(4, 4)`` the same for the Skeleton (equal to the SkelRoot's when none)."""
-
-
-@dataclass
-class ShotSetup:
-    """Everything a solve needs from a shot stage, as plain records."""
-
-    path: str
-    """The shot file."""
-    fighters: list[Fighter]
-    """The fighters in a stable order (see the module docstring)."""
-    libraries: dict[str, MotionLibrary]
-    """Motion libraries by library prim path (including reaction libraries)."""
-    styles: dict[str, Style]
-    """The fighters' styles by style prim path."""
-    start: float
-    """First time code to solve."""
-    end: float
-    """Last time code to solve, inclusive."""
-    time_codes_per_second: float
-    """The stage's timeCodesPerSecond, which is also the solve's frame rate."""
-    frames_per_second: float
-    """The stage's framesPerSecond (playback rate authored on the output)."""
-    up_axis: str
-    """The stage's upAxis, ``"Y"`` or ``"Z"``."""
-    metres_per_unit: float
-    """The stage's metersPerUnit."""
-    seed: int
-    """Seed of every random choice."""
-    default_prim: str = ""
-    """Name of the stage's default prim, ``""`` when none."""
-    shot_prim: str = ""
-    """Path of the FightShot prim, ``""`` when the shot has none."""
-    settings: dict = field(default_factory=dict)
-    """The FightShot's other settings (``grouping_radius`` metres, ``regroup_interval``
-    seconds, ``workers``)."""
-    rigs: dict[str, FighterRig] = field(default_factory=dict)
-    """Per fighter prim path, where its animation is written."""
-    input_files: tuple[str, ...] = ()
-    """Absolute paths of every layer file the composed shot uses (never to be written)."""
-    input_hash: str = ""
-    """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
-
-    @property
-    def frame_count(self) -> int:
-        """Frames in the solved range, one per time code."""
-        return round(self.end - self.start) + 1
-
-    @property
-    def fps(self) -> float:
-        """Frames per second of the solve (the stage's timeCodesPerSecond)."""
-        return self.time_codes_per_second
-
-    def time_codes(self) -> np.ndarray:
-        """``(F,)`` time codes of the solved frames."""
-        return self.start + np.arange(self.frame_count, dtype=float)
-
-
-def parse_frames(text: str) -> tuple[float, float]:
-    """``"1001:1240"`` as ``(1001.0, 1240.0)``; raises :class:`BadInput` otherwise."""
-    parts = text.split(":")
-    try:
-        if len(parts) != 2:
-            raise ValueError(text)
-        return float(parts[0]), float(parts[1])
-    except ValueError:
-        raise BadInput(f"--frames {text!r}: give START:END time codes such as 1001:1240") from None
 
 
 def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None,
@@ -204,7 +116,7 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
             body_radii=_body_radii(prim, metres_per_unit)))
         rigs[str(where)] = _rig(prim, xform_cache, root_to_world)
 
-    _check_separation(fighters)
+    check_start_separation(fighters)
     libraries = {key: read_library(stage, key) for key in library_paths}
     _check_reactions(fighters, libraries)
     default_prim = stage.GetDefaultPrim()
@@ -416,16 +328,6 @@ def _rig(prim: Usd.Prim, xform_cache: UsdGeom.XformCache, root_to_world: np.ndar
             return FighterRig(str(prim.GetPath()), str(child.GetPath()), joints, root_to_world,
                               matrix)
     return FighterRig(str(prim.GetPath()), "", (), root_to_world, root_to_world.copy())
-
-
-def _check_separation(fighters: list[Fighter]) -> None:
-    for i, first in enumerate(fighters):
-        for second in fighters[i + 1:]:
-            gap = float(np.hypot(first.position[0] - second.position[0],
-                                 first.position[1] - second.position[1]))
-            if gap < MIN_START_SEPARATION_M:
-                raise BadInput(f"{first.path} and {second.path} start {gap:.2f} m apart and "
-                               f"overlap; place them at least {MIN_START_SEPARATION_M} m apart")
 
 
 def _check_reactions(fighters: list[Fighter], libraries: dict[str, MotionLibrary]) -> None:
