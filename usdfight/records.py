@@ -207,7 +207,8 @@ class Style:
     """Selection temperature; 0 is deterministic min-max."""
     reaction_time: float = 0.2
     """Seconds before the avatar perceives what an opponent's newly launched action is (an
-    attack coming, a defense up); 0 is the paper's perfect information."""
+    attack coming, a defense up); 0 is the paper's perfect information. Trained boxers
+    react in about 0.15 to 0.25 s (the range issue 14 gives; see the README for a study)."""
 
 
 @dataclass(frozen=True)
