@@ -23,6 +23,18 @@ One fixed definition of each figure:
 - **Double support**: both feet planted in the same frame; the double-support fraction is
   the share of frames in double support, and :func:`in_double_support` says whether one
   frame lies inside such a phase.
+- **Guard height**: the median height of the two hands (their mean) above the floor, the
+  2nd percentile of the lower toe joint's height, over the frames where both feet are
+  planted and both hands are slower than :data:`GUARD_STILL_SPEED` (0.5 m/s) relative to
+  the hips: the guard a boxer holds between actions.
+- **Strike recovery**: for each strike, the time from the hand's farthest reach to its return
+  within :data:`RECOVERY_RADIUS` (5 cm) of where the strike set off, positions relative to
+  the hips. The strike sets off at the last frame before its peak where the hand was slower
+  than :data:`GUARD_STILL_SPEED` (at most :data:`RECOVERY_WINDOW` before it); the farthest
+  reach is sought within that window after the peak and the return within it after the
+  reach; a strike whose hand does not come back in time (the next punch of a combination
+  launched from out there) has no recovery. Made to compare the sample performers: real
+  hands seldom come back that close (9 of the 44 strikes of CMU 14_01 do).
 """
 
 from __future__ import annotations
@@ -45,6 +57,12 @@ CONTACT_HEIGHT = 0.05
 """Largest height above its floor level at which a foot joint can touch, metres."""
 CONTACT_SPEED = 0.5
 """Largest speed at which a foot joint can touch, m/s."""
+GUARD_STILL_SPEED = 0.5
+"""Largest hand speed (relative to the hips) of a hand held in guard, m/s."""
+RECOVERY_RADIUS = 0.05
+"""Distance from its starting point within which a striking hand has recovered, metres."""
+RECOVERY_WINDOW = 0.6
+"""Longest time searched for a strike's start, its farthest reach and its return, seconds."""
 
 _CHANNEL_AXES = {"Xrotation": "X", "Yrotation": "Y", "Zrotation": "Z"}
 _POSITION_AXES = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
@@ -217,6 +235,42 @@ def double_support_fraction(take: Take) -> float:
 def in_double_support(take: Take, frame: int) -> bool:
     """Whether ``frame`` lies inside a double-support phase (both feet planted there)."""
     return bool(double_support_mask(take)[frame])
+
+
+def guard_height(take: Take) -> float:
+    """Median height of the hands above the floor in the guard between actions, metres."""
+    toes = np.minimum(take.joint("LeftToeBase")[:, 1], take.joint("RightToeBase")[:, 1])
+    floor = np.percentile(toes, FLOOR_PERCENTILE)
+    hands = 0.5 * (take.joint("LeftHand")[:, 1] + take.joint("RightHand")[:, 1])
+    held = np.all(hand_speeds(take) < GUARD_STILL_SPEED, axis=1) & np.all(feet_planted(take),
+                                                                          axis=1)
+    return float(np.median(hands[held] - floor)) if held.any() else float("nan")
+
+
+def strike_recovery_times(take: Take) -> list[float]:
+    """Per strike that recovers, seconds from the hand's farthest reach back to its start."""
+    hips = take.joint("Hips")
+    relative = np.stack([take.joint(name) - hips for name in ("LeftHand", "RightHand")], axis=1)
+    speeds = hand_speeds(take)
+    window = max(1, round(RECOVERY_WINDOW * take.fps))
+    times = []
+    for frame, hand, _ in strike_peaks(take):
+        start = frame
+        while start > max(frame - window, 0) and speeds[start, hand] >= GUARD_STILL_SPEED:
+            start -= 1
+        path = relative[frame:frame + 2 * window, hand]
+        distance = np.linalg.norm(path - relative[start, hand], axis=-1)
+        reach = int(np.argmax(distance[:window]))
+        back = np.flatnonzero(distance[reach:reach + window] < RECOVERY_RADIUS)
+        if back.size:
+            times.append(float(back[0]) / take.fps)
+    return times
+
+
+def median_strike_recovery(take: Take) -> float:
+    """Median strike recovery time, seconds (NaN when no strike recovers)."""
+    times = strike_recovery_times(take)
+    return float(np.median(times)) if times else float("nan")
 
 
 def summary(take: Take) -> dict[str, float]:
