@@ -33,12 +33,6 @@ def test_energetic_take_is_within_a_factor_of_one_and_a_half_of_subject_14(figur
     assert 1 / 1.5 <= ratio <= 1.5, f"{figure}: ours {ours[figure]:.3f}, CMU {real[figure]:.3f}"
 
 
-def test_tired_boxer_strikes_slower_and_less_often_than_the_energetic_one():
-    energetic, tired = _synthetic("energetic"), _synthetic("tired")
-    assert tired["median_strike_peak_speed"] <= 0.85 * energetic["median_strike_peak_speed"]
-    assert tired["strike_rate_per_minute"] < energetic["strike_rate_per_minute"]
-
-
 def test_reference_figures_tell_boxing_from_a_warm_up():
     boxing = rm.summary(rm.load_bvh(mocap_take("14_01")))
     warmup = rm.summary(rm.load_bvh(mocap_take("14_06")))

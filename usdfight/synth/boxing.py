@@ -22,7 +22,7 @@ cross 7.0, hook 10 (its sweep partly cancels the wind-up), uppercut 7.6, front k
 roundhouse 15 m/s, with about 8% per-instance variation; measured on a 90 s take (seed 3)
 the effector peaks have medians of jab 5.7, cross 6.4, hook 6.2, uppercut 6.4 m/s relative
 to the hips and front kick 10.6, roundhouse 11.6 m/s in the world: the low end of the
-published ranges, as shadow boxing is. The tired performer's speeds are scaled by 0.66.
+published ranges, as shadow boxing is. The tired performer's speeds are scaled by 0.71.
 
 Labels (``usdfight.records`` vocabulary). Height and direction say where an attack arrives
 in the DEFENDER's frame, facing the performer: a lead (left) hook arrives at the defender's
@@ -90,12 +90,24 @@ STYLES = {
         "parry": 2, "block": 1.5, "duck": 1.5, "sway": 1, "slip": 2,
         "step": 5, "turn": 1, "bounce": 3,
         "head_snap": 0.6, "body_hit": 0.6, "stagger": 0.4, "knockdown": 0.15}, 0.4),
-    "tired": BoxerStyle("tired", 0.66, 1.45, 0.95, 0.12, (0.45, 1.30), 0.5, 2.0, {
+    "tired": BoxerStyle("tired", 0.71, 1.1, 0.95, 0.12, (0.08, 0.22), 0.5, 1.65, {
         "jab": 9, "straight": 7, "hook": 5, "uppercut": 3,
-        "parry": 3, "block": 3, "duck": 1.5, "sway": 1.5, "slip": 2,
+        "parry": 3, "block": 2.5, "duck": 1.5, "sway": 1.5, "slip": 2,
         "step": 6, "turn": 1.2, "bounce": 1,
-        "head_snap": 0.8, "body_hit": 0.8, "stagger": 0.5, "knockdown": 0.2}, 0.1),
+        "head_snap": 0.8, "body_hit": 0.8, "stagger": 0.5, "knockdown": 0.2}, 0.4),
 }
+"""The sample performers. The tired boxer is calibrated to the paper's (section 7: 240 actions
+in 7 minutes against the energetic kickboxer's 279, 0.86): its slowness is in its actions,
+not in pauses between them. It holds its guard between actions as briefly as the energetic
+performer and throws combinations as often, but its strikes are slower (0.71), its punches
+come back more slowly still (retraction 1.65 of the extension, times the tempo), its steps,
+defenses and recoveries take 10% longer, its hands sit 12 cm lower, it stands 2 cm taller,
+lifts its feet every 0.5 s instead of 0.3 s, blocks and parries more and never kicks.
+Ingested at the same length and seed it gives 0.81 to 0.89 of the energetic performer's
+actions a minute (seeds 1 to 3, 120 s and 7 minutes), a median strike peak speed 19 to 23%
+lower, a guard 1.23 m above the floor against 1.35 m and strikes that take 0.20 to 0.22 s
+instead of 0.13 s to come back from their farthest reach (``benchmarks/bench_tired.py
+--condition-only``)."""
 
 # Guard pose in the heading frame: hand targets relative to the hips joint, metres.
 GUARD_HANDS = np.array([[0.13, 0.47, 0.30], [-0.13, 0.46, 0.17]])
