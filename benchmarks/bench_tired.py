@@ -1,17 +1,23 @@
-"""Brains against condition (paper section 7): which tired performers a deeper search can beat.
+"""Brains against condition (paper section 7): the tired performer's figures and its bouts.
 
-Issue 5 asks the tired fighter searching 5 plies to out-damage the energetic fighter searching
-2 in at least 60% of bouts; with the shipped tired sample performer it does not. This
-benchmark measures why, on the section-7 starts (``tests/test_section7.py``: start ``k``
-places the fighters ``1.0 + 0.1 * (k mod 10)`` m apart, odd ``k`` at temperature 0.3, 20 s at
-30 fps), for performers that differ from the energetic one step by step:
+**Condition** (issue 14). The paper's tired boxer gave 240 actions in 7 minutes against the
+energetic kickboxer's 279 (0.86). For each length and seed (120 s and 7 minutes, seeds 1 to
+3 by default) both sample performers' takes are made by ``generate_take(performer, seconds,
+seed)`` and ingested by ``build_library``; per take it prints the actions of each, the
+tired performer's actions a minute over the energetic one's (target 0.80 to 0.90), the
+median strike peak speed of each and how far the tired one's lies below (target 15 to 30%),
+the guard height (hands above the floor in the guard between actions) and the median
+strike recovery (farthest reach back to where the strike set off), all four figures by the
+fixed definitions of ``tests/reference_metrics.py``.
+
+**Bouts.** On the section-7 starts (``tests/test_section7.py``: start ``k`` places the
+fighters ``1.0 + 0.1 * (k mod 10)`` m apart, odd ``k`` at temperature 0.3, 20 s at 30 fps),
+for performers that differ from the energetic one step by step:
 
 - ``energetic``: no handicap at all (the energetic library on both sides): what depth 5
   against depth 2 is worth by itself;
-- ``strikes only``: the tired performer's action mix and strike speed (0.75), with the
-  energetic performer's pauses, tempo, guard and combinations;
-- ``paper ratio``: as slow between actions as the paper's tired boxer (its action count over
-  the energetic one's is the paper's 240 / 279), strikes at 0.8;
+- ``strikes only``: the tired performer's action mix and strike speed, with the energetic
+  performer's pauses, tempo, retraction, guard, stance, footwork and combinations;
 - ``shipped``: the tired sample performer of ``usdfight.synth.boxing.STYLES``.
 
 Each is a 120 s take (seed 1) analysed into a library. Per performer it prints the actions
@@ -22,7 +28,8 @@ on the right): how many the performer out-damages, and the damage each side gave
 ``--beam N`` widens the planner's plausibility beam (``0``: full width) to see what the
 default beam costs a deep search.
 
-Run: ``python benchmarks/bench_tired.py [--starts 6] [--equal] [--beam 30] [--only shipped]``
+Run: ``python benchmarks/bench_tired.py [--condition-only | --starts 6] [--seeds 1 2 3]
+[--lengths 120 420] [--equal] [--beam 30] [--only shipped]``
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
 from test_section7 import FPS, FRAMES, GENERAL, start  # the section-7 starts
+from test_synth_tired import condition  # the figures of the tired-performer tests
 
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
@@ -54,13 +62,29 @@ ENERGETIC_BETWEEN = {"hold": ENERGETIC.hold, "tempo": ENERGETIC.tempo,
                      "hips_height": ENERGETIC.hips_height}
 PERFORMERS = {
     "energetic": None,
-    "strikes only": dataclasses.replace(TIRED, speed=0.75, **ENERGETIC_BETWEEN),
-    "paper ratio": dataclasses.replace(TIRED, **{**ENERGETIC_BETWEEN, "hold": (0.1, 0.3),
-                                                 "tempo": 1.2, "footwork": TIRED.footwork,
-                                                 "speed": 0.8}),
+    "strikes only": dataclasses.replace(TIRED, **ENERGETIC_BETWEEN),
     "shipped": TIRED,
 }
 SECONDS = 120.0
+
+
+def condition_table(lengths: list[float], seeds: list[int]) -> None:
+    """The tired performer against the energetic one, per length and seed (module docstring)."""
+    print("tired against energetic, same length and seed (tired / energetic)")
+    header = ("| length s | seed | actions | actions a minute ratio | median strike peak m/s | "
+              "speed below | guard height m | strike recovery s |")
+    print(header)
+    print("|" + "---|" * (header.count("|") - 1), flush=True)
+    for seconds in lengths:
+        for seed in seeds:
+            tired, energetic = condition("tired", seconds, seed), condition("energetic",
+                                                                             seconds, seed)
+            print(f"| {seconds:.0f} | {seed} | {tired['actions']} / {energetic['actions']} | "
+                  f"{tired['actions'] / energetic['actions']:.3f} | "
+                  f"{tired['speed']:.2f} / {energetic['speed']:.2f} | "
+                  f"{1 - tired['speed'] / energetic['speed']:.1%} | "
+                  f"{tired['guard']:.3f} / {energetic['guard']:.3f} | "
+                  f"{tired['recovery']:.3f} / {energetic['recovery']:.3f} |", flush=True)
 
 
 def library_for(name: str, energetic):
@@ -91,6 +115,12 @@ def bouts(libraries, starts: int, depth_a: int, depth_b: int, beam: int | None =
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--starts", type=int, default=6)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3],
+                        help="seeds of the condition table")
+    parser.add_argument("--lengths", type=float, nargs="+", default=[120.0, 420.0],
+                        help="take lengths of the condition table, seconds")
+    parser.add_argument("--condition-only", action="store_true",
+                        help="print the condition table and no bouts")
     parser.add_argument("--equal", action="store_true", help="also run depth 3 against 3")
     parser.add_argument("--only", default="", help="comma-separated performer names")
     parser.add_argument("--beam", type=int, default=DEFAULT_BEAM,
@@ -101,6 +131,10 @@ def main(argv=None) -> int:
     unknown = set(names) - set(PERFORMERS)
     if unknown:
         parser.error(f"unknown performer {sorted(unknown)}; choose from {list(PERFORMERS)}")
+    condition_table(args.lengths, args.seeds)
+    if args.condition_only:
+        return 0
+    print()
     take, _ = generate_take("energetic", SECONDS, seed=1)
     energetic, _ = build_library([take], "energetic", "energetic")
     print(f"{args.starts} starts, 20 s bouts at 30 fps, beam {beam or 'full width'}; "
