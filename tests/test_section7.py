@@ -103,11 +103,12 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "not reached with the shipped tired performer: its strikes land 0.65 s after launch "
-    "(median), 72% of the energetic fighter's actions end sooner and its punches land in "
-    "0.18 s, so a tired strike is seen and beaten to the punch at any depth (0 of 8 bouts "
-    "won, benchmarks/bench_tired.py); one differing only in strike speed wins 5 of 8 "
-    "(issue 5 asks for >= 60% of bouts)"))
+    "not reached with the shipped tired performer (its action rate the paper's, issue 14): "
+    "it out-damages the energetic fighter in 9 of 20 starts in either prim order; its "
+    "strikes land 0.23 s after launch (median), the energetic fighter's in 0.18 s, and with "
+    "every state seen the quicker strike lands first (3 of 8 bouts won in "
+    "benchmarks/bench_tired.py; 6 of 8 for one differing from the energetic performer only "
+    "in strike speed and action mix; issue 5 asks for >= 60% of bouts)"))
 def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
     deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
