@@ -103,12 +103,12 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "not reached with the shipped tired performer (its action rate the paper's, issue 14): "
-    "it out-damages the energetic fighter in 9 of 20 starts in either prim order; its "
-    "strikes land 0.23 s after launch (median), the energetic fighter's in 0.18 s, and with "
-    "every state seen the quicker strike lands first (3 of 8 bouts won in "
-    "benchmarks/bench_tired.py; 6 of 8 for one differing from the energetic performer only "
-    "in strike speed and action mix; issue 5 asks for >= 60% of bouts)"))
+    "not reached with the shipped tired performer (its action rate the paper's, issue 14) "
+    "and the reaction-time opponent model: 0 of 8 bouts won in benchmarks/bench_tired.py "
+    "(68.0 damage given, 203.3 taken). Its strikes land 0.23 s after launch (median), the "
+    "energetic fighter's in 0.18 s, inside the 0.2 s reaction time, so the tired fighter can "
+    "only anticipate them, and its lower guard stops fewer; depth still wins between equals "
+    "(energetic 5 v 2: 8 of 8). Issue 5 asks for >= 60% of bouts"))
 def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
     deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
