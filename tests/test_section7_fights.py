@@ -17,9 +17,9 @@ from conftest import REPO
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-import bench_fight_stats as bench  # noqa: E402
+import bench_fight_stats as bench
 
-from usdfight.fightstats import pooled  # noqa: E402
+from usdfight.fightstats import pooled
 
 pytestmark = pytest.mark.section7
 
