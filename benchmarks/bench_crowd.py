@@ -174,6 +174,12 @@ def identical(a: records.BoutResult, b: records.BoutResult) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its table."""
+    try:
+        import psutil  # noqa: F401 (the memory and CPU sampler needs it)
+    except ImportError:
+        print("bench_crowd: psutil is missing; install the dev extra: pip install '.[dev]'",
+              file=sys.stderr)
+        return 2
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--fighters", type=int, default=100)
     parser.add_argument("--large", type=int, default=200, help="the larger crowd (0: skip)")
