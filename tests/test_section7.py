@@ -99,7 +99,7 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
     equal = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
     for variant, results in equal.items():
         losses = [a["damage_given"] < b["damage_given"] for a, b, _ in results]
-        assert share(losses) > 0.5, (variant, losses)
+        assert share(losses) >= 0.8, (variant, losses)
 
 
 @pytest.mark.xfail(strict=False, reason=(
