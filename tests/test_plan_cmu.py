@@ -65,3 +65,17 @@ def test_cmu_fighters_engage(libraries, second):
     assert distance < 1.1, f"median distance {distance:.2f} m"
     assert reached > 0
     assert all(s["actions_by_kind"].get("attack", 0) > 0 for s in summaries)
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "at 30 fps the pair closes to a median 0.56 m (0.67 m at the takes' 60 fps, "
+    "benchmarks/bench_fight_stats.py, seeds 1-3): CMU attacks out of reach are kept as "
+    "step-ins (sparse graphs), so the fighters walk inside the 0.8 m they prefer"))
+def test_cmu_general_boxers_stay_engaged_for_a_minute(libraries):
+    """Issue 14: 14_01 against 13_17, General Boxers 1 m apart, 60 s: median distance 0.6 to
+    1.3 m (fighting range, neither apart nor inside each other)."""
+    fighters = [_fighter("/Shot/A", "14_01", -0.5, math.pi / 2 + 0.1),
+                _fighter("/Shot/B", "13_17", 0.5, -math.pi / 2)]
+    result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=1)
+    distance = result.motions[0].summary["median_distance_m"]
+    assert 0.6 <= distance <= 1.3, f"median distance {distance:.2f} m"
