@@ -19,9 +19,6 @@ from usdfight.plan import kernels
 from usdfight.plan.bout import make_context
 from usdfight.plan.search import (
     _GUARD,
-    GUARD_EFFECTIVENESS,
-    GUARD_FULL_GAP,
-    GUARD_NO_GAP,
     Avatar,
     Searcher,
     State,
@@ -157,10 +154,9 @@ def test_a_strike_at_a_target_that_stepped_out_of_reach_is_a_miss():
 @pytest.mark.parametrize("draw, blocked", [(0.3, True), (0.9, False)])
 def test_a_raised_guard_stops_a_strike_when_the_draw_falls_below_its_chance(draw, blocked):
     effect, damage, expected = kernels.strike_outcome(5.0, 0.0, 0.6, draw, _GUARD)
-    assert expected == pytest.approx(5.0 * (1.0 - GUARD_EFFECTIVENESS * 0.6))
+    assert expected == pytest.approx(5.0 * (1.0 - 0.7 * 0.6))
     if blocked:
-        assert (effect, damage) == pytest.approx((GUARD_EFFECTIVENESS,
-                                                  5.0 * (1.0 - GUARD_EFFECTIVENESS)))
+        assert (effect, damage) == pytest.approx((0.7, 1.5))
     else:
         assert (effect, damage) == (0.0, 5.0)
     # A counter that applies is no matter of chance.
@@ -168,11 +164,9 @@ def test_a_raised_guard_stops_a_strike_when_the_draw_falls_below_its_chance(draw
 
 
 def test_guard_chance_follows_the_hands_height_below_the_head():
-    head = 1.6
-    middle = head - 0.5 * (GUARD_FULL_GAP + GUARD_NO_GAP)
-    full = kernels.guard_chance(0.8, head, head - GUARD_FULL_GAP, 1.0, _GUARD)
-    half = kernels.guard_chance(0.8, head, middle, 1.0, _GUARD)
-    down = kernels.guard_chance(0.8, head, head - GUARD_NO_GAP, 1.1, _GUARD)
+    full = kernels.guard_chance(0.8, 1.6, 1.5, 1.0, _GUARD)
+    half = kernels.guard_chance(0.8, 1.6, 1.35, 1.0, _GUARD)
+    down = kernels.guard_chance(0.8, 1.6, 1.2, 1.1, _GUARD)
     assert full == pytest.approx(0.8) and half == pytest.approx(0.4) and down == 0.0
 
 

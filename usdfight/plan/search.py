@@ -114,20 +114,17 @@ KNOCKDOWN_HIT = 9.0
 """Impact damage from which the reaction is a knockdown, metres per second."""
 REPETITION_WINDOW = 10.0
 """Seconds over which repeated uses of an action count against it (control term)."""
-GUARD_EFFECTIVENESS = 0.9
-"""Share of a strike's damage a guard that stops it takes off (gloves and forearms take
-more of it than a parrying block, ``usdfight.analysis.counters.BLOCK_EFFECTIVENESS``).
-This and the guard's other constants were chosen by measurement
-(``benchmarks/bench_fight_stats.py``): with 0.7, a 0.7 share held while attacking and a
-full guard within 0.15 m, the sample fighters threw 42 attacks a minute and landed 45%."""
-GUARD_FULL_GAP = 0.18
+GUARD_EFFECTIVENESS = 0.7
+"""Share of a strike's damage a guard that stops it takes off (as a block's,
+``usdfight.analysis.counters.BLOCK_EFFECTIVENESS``)."""
+GUARD_FULL_GAP = 0.15
 """Higher hand at most this far below the head joint: the guard is fully up, metres."""
 GUARD_NO_GAP = 0.35
 """Higher hand this far below the head joint or lower: no guard at all, metres."""
 LANDS_BELOW = 0.5
 """A strike lands (a hit, with a hit reaction) when a counter or guard takes off less than
 this share of its damage; from it on it is blocked or dodged."""
-GUARD_WHILE_ATTACKING = 0.5
+GUARD_WHILE_ATTACKING = 0.7
 """Share of its guard a fighter keeps while it throws an attack (one hand is busy)."""
 COVER_UP_EFFECTIVENESS = 1.0
 """Share of a strike's damage a fighter in a hit reaction takes off by covering up: all of
