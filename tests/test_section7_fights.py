@@ -28,22 +28,30 @@ SEEDS = [1, 2, 3]
 
 
 @pytest.fixture(scope="module")
-def general_boxers():
-    """Every General Boxer's stats, each fighter's seeds pooled."""
+def solved():
+    """(every General Boxer's stats, each fighter's seeds pooled; why the CMU pair is
+    missing, or "")."""
     general = bench.general_boxer()
     out = []
+    missing = ""
     for bout in bench.bouts(SECONDS, general, with_cmu=True):
         if isinstance(bout, str):
+            missing = bout
             continue
         per_fighter, _ = bench.solve_stats(bout, SEEDS)
         for fighter in bout.fighters:
             if bench.is_general_boxer(fighter.style, general):
                 out.append(pooled(per_fighter[fighter.path], fighter.path))
-    return out
+    return out, missing
 
 
-def test_general_boxers_throw_land_and_are_blocked_as_in_real_bouts(general_boxers):
-    assert len(general_boxers) >= 8
+def test_general_boxers_throw_land_and_are_blocked_as_in_real_bouts(solved):
+    general_boxers, missing = solved
+    if missing:
+        # Issue 14's pool includes the real-capture pair; the sample fighters alone throw
+        # more (their shadow-boxing tempo: 42 a minute pooled, README Known limits).
+        pytest.skip(missing)
+    assert len(general_boxers) >= 10
     pool = pooled(general_boxers)
     low, high = bench.TARGET_THROWN_PER_MINUTE
     assert low <= pool.thrown_per_minute <= high, pool.thrown_per_minute
@@ -53,6 +61,8 @@ def test_general_boxers_throw_land_and_are_blocked_as_in_real_bouts(general_boxe
     assert defended >= bench.TARGET_BLOCKED_OR_DODGED, defended
 
 
-def test_every_general_boxer_blocks_or_dodges_strikes(general_boxers):
+def test_every_general_boxer_blocks_or_dodges_strikes(solved):
+    general_boxers, _ = solved
+    assert len(general_boxers) >= 8
     for stats in general_boxers:
         assert stats.defenses > 0, stats.fighter

@@ -116,7 +116,11 @@ REPETITION_WINDOW = 10.0
 """Seconds over which repeated uses of an action count against it (control term)."""
 GUARD_EFFECTIVENESS = 0.7
 """Share of a strike's damage a guard that stops it takes off (as a block's,
-``usdfight.analysis.counters.BLOCK_EFFECTIVENESS``)."""
+``usdfight.analysis.counters.BLOCK_EFFECTIVENESS``). The guard's constants were chosen by
+measurement (``benchmarks/bench_fight_stats.py`` and the section-7 starts): 0.9 with half
+the guard held while attacking and a full guard within 0.18 m made the sample fighters
+throw fewer attacks (36.7 a minute pooled with the CMU pair, against 38.9) but let depth 4
+beat depth 2 in only 55% of the swapped section-7 starts."""
 GUARD_FULL_GAP = 0.15
 """Higher hand at most this far below the head joint: the guard is fully up, metres."""
 GUARD_NO_GAP = 0.35
