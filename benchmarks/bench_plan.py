@@ -30,7 +30,8 @@ sys.path.insert(0, str(REPO))
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import DEFAULT_BEAM, make_context
-from usdfight.plan.search import Searcher, critical_leaves
+from usdfight.plan.search import Searcher
+from usdfight.plan.verify import critical_leaves, tree
 from usdfight.records import Fighter, Style
 from usdfight.synth.take import generate_take
 
@@ -65,7 +66,7 @@ def replay(fighters, libraries, frames, log, depth, samples, tree_budget):
         t0 = time.process_time()
         plain.root_values(state, depth, exact=False, use_alphabeta=False)
         t_plain = time.process_time() - t0
-        whole = Searcher(ctx, chooser).tree(state, depth)
+        whole = tree(Searcher(ctx, chooser), state, depth)
         critical = critical_leaves(whole) if not isinstance(whole, float) else 1.0
         ratios.append(fast.stats.leaves / critical)
         speedups.append(t_plain / max(t_fast, 1e-9))

@@ -1,6 +1,6 @@
 """Fights that defend: reaction time, anticipation, guards, blocks, dodges and misses.
 
-Hand-made positions for each mechanism of the opponent model (``usdfight.plan.search``
+Hand-made positions for each mechanism of the opponent model (``usdfight.plan.expansion``
 module docstring): a defender that perceives an attack in time blocks it and one that cannot
 is hit; a defense launched on anticipation blocks an attack thrown blind into it; a dodge
 makes the strike reach nothing; a strike at a target that stepped away is a miss; a raised
@@ -17,18 +17,9 @@ from test_plan_search import random_state
 
 from usdfight.plan import kernels
 from usdfight.plan.bout import make_context
-from usdfight.plan.search import (
-    _GUARD,
-    Avatar,
-    Searcher,
-    State,
-    best_index,
-    child,
-    expand,
-    next_chooser,
-    outcome_draw,
-    perceived,
-)
+from usdfight.plan.expansion import _GUARD, child, expand, outcome_draw
+from usdfight.plan.search import Searcher, best_index, next_chooser
+from usdfight.plan.state import Avatar, State, perceived
 
 
 def context_with(reaction_a: float = 0.2, reaction_b: float = 0.2, depth: int = 2):

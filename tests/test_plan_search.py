@@ -10,17 +10,10 @@ import plan_fixtures as pf
 import pytest
 
 from usdfight.plan.bout import make_context
-from usdfight.plan.search import (
-    Avatar,
-    Searcher,
-    State,
-    best_index,
-    child,
-    critical_leaves,
-    expand,
-    next_chooser,
-    tree_value,
-)
+from usdfight.plan.expansion import child, expand
+from usdfight.plan.search import Searcher, best_index, next_chooser
+from usdfight.plan.state import Avatar, State
+from usdfight.plan.verify import critical_leaves, tree, tree_value
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +85,7 @@ def test_alphabeta_leaves_never_below_the_critical_tree(context):
         root = next_chooser(context, state, 0)
         searcher = Searcher(context, root)
         value = searcher.alphabeta(state, 3, -math.inf, math.inf)
-        whole = Searcher(context, root).tree(state, 3)
+        whole = tree(Searcher(context, root), state, 3)
         assert value == tree_value(whole)
         assert critical_leaves(whole) <= searcher.stats.leaves
 
@@ -307,7 +300,8 @@ def test_wrap_matches_numpy_angle_wrapping_bit_for_bit():
 
 
 def test_counter_windows_merge_where_they_overlap_or_touch():
-    from usdfight.plan.search import TIME_EPS, _merged_windows
+    from usdfight.plan.pruning import _merged_windows
+    from usdfight.plan.state import TIME_EPS
     windows = np.array([[3.0, 4.0], [0.0, 1.0], [0.5, 2.0], [4.0 + TIME_EPS, 5.0], [1.5, 1.8]])
     starts, ends = _merged_windows(windows)
     assert np.allclose(starts, [0.0 - TIME_EPS, 3.0 - TIME_EPS])

@@ -23,17 +23,16 @@ import numpy as np
 
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
+from usdfight.plan.expansion import child, expand
 from usdfight.plan.features import ActionTable, build_action_table, counter_matrix
-from usdfight.plan.search import (
+from usdfight.plan.search import Searcher
+from usdfight.plan.state import (
     REPETITION_WINDOW,
     TIME_EPS,
     Avatar,
     Context,
-    Searcher,
     State,
     Stats,
-    child,
-    expand,
     perceived,
     position_at,
 )
@@ -181,7 +180,7 @@ def _continued_avatar(table: ActionTable, fighter: Fighter, initial: dict,
 
     The fighter's position and heading are where its hips are now, ``initial["elapsed"]``
     seconds into the action; the launch pose is backed out with the same sampled hips path
-    the search reads (:func:`usdfight.plan.search.position_at`), so positions agree.
+    the search reads (:func:`usdfight.plan.state.position_at`), so positions agree.
     """
     action = _action_index(table, initial["action"], initial["library"], fighter)
     elapsed = float(initial["elapsed"])
@@ -356,7 +355,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
 
     Whether a guard stops a strike is drawn from ``outcome_seed`` (default ``seed``) and the
     strike's shot time, ``time_offset`` seconds plus the bout's own
-    (:func:`usdfight.plan.search.outcome_draw`): a crowd window passes the shot seed and its
+    (:func:`usdfight.plan.expansion.outcome_draw`): a crowd window passes the shot seed and its
     start, so its strikes end as in one long bout.
     """
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,

@@ -1,4 +1,4 @@
-"""Per-candidate loops of :func:`usdfight.plan.search.expand`, compiled with numba when present.
+"""Per-candidate loops of :func:`usdfight.plan.expansion.expand`, compiled with numba when present.
 
 An expansion evaluates a few hundred candidate actions, each in a few dozen floating-point
 operations; written as numpy over arrays that is about a hundred tiny array operations per
@@ -27,7 +27,7 @@ import numpy as np
 from usdfight.jit import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA: is this module compiled)
 
 SAMPLES = 9
-"""Sampled instants per action (``usdfight.plan.search.K``)."""
+"""Sampled instants per action (``usdfight.plan.state.K``)."""
 ATTACK_KIND = 0
 """Kind code of an attack (``usdfight.plan.features.KIND_CODES``)."""
 DEFENSE_KIND = 1
@@ -55,7 +55,7 @@ def _sample_index(time, start, end, duration):
 
 @njit(cache=True)
 def _segment_distance(px, py, pz, ax, ay, az, bx, by, bz):
-    """Distance from point p to segment a-b, metres (``search.segment_distance`` order)."""
+    """Distance from point p to segment a-b, metres (``state.segment_distance`` order)."""
     abx, aby, abz = bx - ax, by - ay, bz - az
     apx, apy, apz = px - ax, py - ay, pz - az
     t = ((apx * abx + apz * abz) + apy * aby) / max((abx * abx + abz * abz) + aby * aby, 1e-12)
