@@ -78,8 +78,6 @@ from usdfight.plan.state import (
     K,
     State,
     Stats,
-    action_samples,
-    end_pose,
     position_at,
     segment_distance,
     to_world,
@@ -197,7 +195,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
     table = ctx.tables[chooser]
     style = ctx.styles[chooser]
     t = me.end
-    x0, z0, h0 = end_pose(table, me)
+    x0, z0, h0 = ctx.poses.end_pose(table, me)
     x0, z0, h0 = float(x0), float(z0), float(h0)
     forced = me.forced >= 0 or (candidates is not None and not probe)
     if candidates is None:
@@ -215,7 +213,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
                 best, target = d, e
     opp = state.avatars[target]
     opp_table = ctx.tables[target]
-    _, _, opp_torso, opp_hips = action_samples(opp_table, opp)
+    _, _, opp_torso, opp_hips = ctx.poses.samples(opp_table, opp)
     opp_duration = float(opp_table.duration[opp.action])
     # Aim, end points and where the opponent will be (see kernels.launch).
     bearing = ctx.bearings.get(chooser)
@@ -371,7 +369,7 @@ def _catches(ctx: Context, state: State, chooser: int, target: int, cand: np.nda
         return np.zeros(len(cand), dtype=bool), np.full(len(cand), math.inf)
     if ctx.chasers[chooser]:
         hands = world_from(table.hands[cand], x0, z0, h0[:, None, None])
-        hips, head = torso_at(opp_table, opp, times)
+        hips, head = torso_at(ctx.poses, opp_table, opp, times)
         dist = np.minimum(segment_distance(hands[:, :, 0], hips, head),
                           segment_distance(hands[:, :, 1], hips, head))
     else:
@@ -480,7 +478,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         hit_time = float(exp.own_hit[k])
         if exp.own_lands[k]:
             damage = float(exp.own_damage[k])
-            hips, head = torso_at(ctx.tables[target], opp, hit_time)
+            hips, head = torso_at(ctx.poses, ctx.tables[target], opp, hit_time)
             reaction = choose_reaction(ctx.tables[target], opp, table, me, damage, point, hips, head,
                                        reaction_terms(ctx, ctx.tables[target]))
             avatars[target] = dataclasses.replace(opp, end=hit_time, hit=math.inf,
@@ -509,7 +507,7 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
         velocity = world_from(otab.velocity_at_hit[other.action], 0.0, 0.0, other.heading)
         avatars[e] = dataclasses.replace(other, hit=math.inf)
         if lands[k]:
-            hips, head = torso_at(table, me, hit_time)
+            hips, head = torso_at(ctx.poses, table, me, hit_time)
             reaction = choose_reaction(table, me, otab, other, float(damage[k]), point, hips, head,
                                        reaction_terms(ctx, table))
             me = dataclasses.replace(me, end=hit_time, hit=math.inf, forced=reaction)

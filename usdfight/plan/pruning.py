@@ -35,8 +35,6 @@ from usdfight.plan.state import (
     K,
     State,
     Stats,
-    action_samples,
-    end_pose,
 )
 
 REACH_SLACK = 0.0
@@ -128,7 +126,7 @@ def _idle_defenses(ctx: Context, state: State, chooser: int, cand: np.ndarray, x
         if signs is None:
             continue
         reach, lo, hi = signs
-        ex, ez, _ = end_pose(ctx.tables[e], other)
+        ex, ez, _ = ctx.poses.end_pose(ctx.tables[e], other)
         if math.hypot(float(ex) - x, float(ez) - z) > reach:
             continue
         kernels.clear_countering(cand, idle, lo, hi, t - other.end)
@@ -209,7 +207,7 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, tes
     for other in ctx.opponents[chooser]:
         avatar = state.avatars[other]
         otab = ctx.tables[other]
-        hips = action_samples(otab, avatar)[3]
+        hips = ctx.poses.samples(otab, avatar)[3]
         now = (min(t, avatar.end) - avatar.start) / otab.duration[avatar.action]
         first = math.floor(min(max(now, 0.0), 1.0) * (K - 1))
         kernels.penetrating(cand, tested, table.hips_path, extent, geo, t, x0, z0, samples, hips,

@@ -47,6 +47,8 @@ REPETITION_WINDOW = 10.0
 TIME_EPS = 1e-6
 """Two instants closer than this are simultaneous, seconds."""
 K = kernels.SAMPLES
+MEMO_ENTRIES = 4096
+"""Avatar states a :class:`PoseMemo` keeps before it starts afresh."""
 
 ATTACK = KIND_CODES["attack"]
 DEFENSE = KIND_CODES["defense"]
@@ -85,9 +87,47 @@ class Avatar:
     (seconds). Without it a strike timed to land as a reaction ends would find a fighter
     that cannot yet have seen it coming, and lock it in reactions."""
 
-    def __getstate__(self):
-        """Pickle the fields only, not the samples memo of :func:`_samples`."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+class PoseMemo:
+    """What the search measures of avatar states, measured once per state.
+
+    An avatar state is immutable and shared by every node below the edge that made it, and
+    most expansions read the same opponent state again: its action's sampled positions
+    (:func:`action_samples`) and its end pose (:func:`position_at` its end) are computed the
+    first time a node needs them and kept here, one memo per bout (:attr:`Context.poses`).
+    An entry is keyed by the avatar object's identity and holds that avatar, so the
+    identity is not reused while the entry lives, and the action table it was measured
+    with. Past :data:`MEMO_ENTRIES` states the memo starts afresh (the search is depth
+    first: the states it meets again are those of the current path and its siblings).
+    """
+
+    __slots__ = ("_end_poses", "_samples")
+
+    def __init__(self):
+        self._samples: dict[int, tuple] = {}
+        self._end_poses: dict[int, tuple] = {}
+
+    def samples(self, table: ActionTable, avatar: Avatar) -> tuple:
+        """:func:`action_samples` of ``avatar`` with ``table``."""
+        entry = self._samples.get(id(avatar))
+        if entry is not None and entry[0] is avatar and entry[1] is table:
+            return entry[2]
+        samples = action_samples(table, avatar)
+        if len(self._samples) >= MEMO_ENTRIES:
+            self._samples.clear()
+        self._samples[id(avatar)] = (avatar, table, samples)
+        return samples
+
+    def end_pose(self, table: ActionTable, avatar: Avatar) -> tuple:
+        """World hips (x, z) and heading of ``avatar`` at its (possibly cut) end."""
+        entry = self._end_poses.get(id(avatar))
+        if entry is not None and entry[0] is avatar and entry[1] is table:
+            return entry[2]
+        pose = position_at(table, avatar, avatar.end)
+        if len(self._end_poses) >= MEMO_ENTRIES:
+            self._end_poses.clear()
+        self._end_poses[id(avatar)] = (avatar, table, pose)
+        return pose
 
 
 @dataclass(eq=False)
@@ -127,6 +167,8 @@ class Context:
     time_offset: float = 0.0
     """Shot time of the bout's time 0, seconds: guard draws are keyed by shot time, so a
     window of a crowd solve draws what one long bout draws."""
+    poses: PoseMemo = field(default_factory=PoseMemo)
+    """Sampled positions and end poses of the avatar states the search meets."""
 
 
 @dataclass(frozen=True)
@@ -216,16 +258,6 @@ def position_at(table: ActionTable, avatar: Avatar, time) -> tuple:
     return px[k], pz[k], avatar.heading + table.turn[a] * frac
 
 
-def end_pose(table: ActionTable, avatar: Avatar) -> tuple:
-    """:func:`position_at` the avatar's (possibly cut) end, kept on the immutable avatar."""
-    memo = avatar.__dict__.get("_end_pose")
-    if memo is not None and memo[0] is table:
-        return memo[1]
-    pose = position_at(table, avatar, avatar.end)
-    object.__setattr__(avatar, "_end_pose", (table, pose))
-    return pose
-
-
 def _fraction(table: ActionTable, avatar: Avatar, time: np.ndarray) -> np.ndarray:
     """Share of ``avatar``'s current action played at ``time`` (clamped to its cut end)."""
     t = np.minimum(time, avatar.end)
@@ -234,26 +266,22 @@ def _fraction(table: ActionTable, avatar: Avatar, time: np.ndarray) -> np.ndarra
 
 def action_samples(table: ActionTable, avatar: Avatar) -> tuple:
     """World hips x and z ``(K,)``, hips-and-head ``(K, 2, 3)`` and hips ``(2, K)`` of
-    ``avatar``'s action.
+    ``avatar``'s action at its sampled instants, metres.
 
-    At its sampled instants; computed once per avatar (an avatar state is immutable and
-    shared by every node below the edge that made it) and kept on the object.
+    The search reads them through the context's :class:`PoseMemo`, which computes them once
+    per avatar state.
     """
-    memo = avatar.__dict__.get("_samples")
-    if memo is not None and memo[0] is table:
-        return memo[1]
     a = avatar.action
     hips, world = kernels.avatar_samples(table.hips_path[a], table.torso[a], avatar.x, avatar.z,
                                          avatar.heading)
-    samples = (hips[0], hips[1], world, hips)
-    object.__setattr__(avatar, "_samples", (table, samples))
-    return samples
+    return (hips[0], hips[1], world, hips)
 
 
-def torso_at(table: ActionTable, avatar: Avatar, time) -> tuple[np.ndarray, np.ndarray]:
+def torso_at(poses: PoseMemo, table: ActionTable, avatar: Avatar,
+             time) -> tuple[np.ndarray, np.ndarray]:
     """World hips and head ``(..., 3)`` of ``avatar`` at ``time`` (seconds)."""
     k = np.rint(_fraction(table, avatar, time) * (K - 1)).astype(int)
-    world = action_samples(table, avatar)[2]
+    world = poses.samples(table, avatar)[2]
     return world[k, 0], world[k, 1]
 
 
