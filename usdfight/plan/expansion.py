@@ -394,15 +394,15 @@ def reaction_terms(ctx: Context, table: ActionTable) -> tuple:
     Per hit strength and height, ``(3, r)`` and ``(2, r)`` gaps to each of the table's
     ``r`` reactions' own; their directions and durations.
     """
-    memo = ctx.reactions.get(id(table))
-    if memo is not None and memo[0] is table:
-        return memo[1]
+    terms = ctx.reactions.get(table)
+    if terms is not None:
+        return terms
     strength = table.reaction_strength.astype(int)
     height = table.reaction_height.astype(int)
     terms = (np.array([strength - s for s in range(3)]), np.array([height - h for h in range(2)]),
              np.array([table.actions[r].direction for r in table.reactions], dtype=object),
              np.array([float(table.duration[r]) for r in table.reactions]))
-    ctx.reactions[id(table)] = (table, terms)
+    ctx.reactions[table] = terms
     return terms
 
 

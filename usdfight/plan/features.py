@@ -97,6 +97,10 @@ class ActionTable:
     """``(n,)`` action-graph pose node each action ends in, ``-1`` when it has none."""
     successors: list[np.ndarray]
     """Per action, indices of the non-reaction actions that may follow it (graph edges)."""
+    successor_set: np.ndarray
+    """``(n,)`` which of the table's distinct :attr:`successors` arrays follows each action
+    (actions ending in one pose node share one): what figures computed per successor array
+    are cached by."""
     reactions: np.ndarray
     """Indices of the hit reactions."""
     reaction_height: np.ndarray
@@ -174,8 +178,10 @@ def _action_features(library: MotionLibrary, action: Action, cache: dict) -> dic
     return features
 
 
-def _graph_successors(actions: list[Action], own_count: int) -> list[np.ndarray]:
-    """Per action, the own non-reaction actions whose start node is its end node.
+def _graph_successors(actions: list[Action], own_count: int) -> tuple[list[np.ndarray],
+                                                                     np.ndarray]:
+    """Per action, the own non-reaction actions whose start node is its end node, and the
+    index of that array among the distinct ones (:attr:`ActionTable.successor_set`).
 
     Actions without graph nodes (``-1``), and reactions borrowed from another library, may be
     followed by any non-reaction action; so may an action whose end node starts nothing.
@@ -184,13 +190,17 @@ def _graph_successors(actions: list[Action], own_count: int) -> list[np.ndarray]
     by_node: dict[int, list[int]] = {}
     for i in choosable:
         by_node.setdefault(actions[i].start_node, []).append(int(i))
-    # One array per pose node, shared by every action ending there (the search caches by it).
+    # One array per pose node, shared by every action ending there (the search caches by it);
+    # the array of every choosable action comes last.
     arrays = {node: np.array(members, dtype=int) for node, members in by_node.items()}
-    successors = []
+    index = {node: i for i, node in enumerate(arrays)}
+    successors, sets = [], []
     for i, action in enumerate(actions):
-        following = arrays.get(action.end_node) if (i < own_count and action.end_node >= 0) else None
-        successors.append(following if following is not None else choosable)
-    return successors
+        node = action.end_node if (i < own_count and action.end_node >= 0
+                                   and action.end_node in arrays) else None
+        successors.append(choosable if node is None else arrays[node])
+        sets.append(len(arrays) if node is None else index[node])
+    return successors, np.array(sets, dtype=int)
 
 
 def _reaction_classes(actions: list[Action], reactions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -234,6 +244,7 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
     if not any(a.kind != "reaction" for a in actions[:own_count]):
         raise EmptyLibrary(f"{fighter.path}: library {fighter.library!r} has no action to "
                            "choose (only reactions); ingest a take with fighting moves")
+    successors, successor_set = _graph_successors(actions, own_count)
     cache: dict = {}
     feats = [_action_features(libraries[key], libraries[key].actions[i], cache)
              for key, i in sources]
@@ -262,7 +273,7 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
         guard_cover=np.array([guard_cover(a) for a in actions]),
         hips_path=np.array([f["hips_path"] for f in feats]),
         protect=np.array([a.protect for a in actions], dtype=float).reshape(-1, 2),
-        successors=_graph_successors(actions, own_count),
+        successors=successors, successor_set=successor_set,
         reactions=reactions, reaction_height=reaction_height,
         reaction_strength=reaction_strength, get_up=get_up,
         recoveries=np.array([i for i in range(own_count) if actions[i].label == "stepBack"],

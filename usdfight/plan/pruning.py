@@ -48,6 +48,8 @@ PENETRATION = 0.3
 
 _SAMPLES_AFTER_LAUNCH = np.arange(1, K)
 _CHASE_SAMPLES = np.array([K // 2, K - 1])
+_UNSEEN = object()
+"""What :attr:`Context.signs` answers for a key it has not met (its values may be None)."""
 
 
 def plausible(ctx: Context, state: State, chooser: int, cand: np.ndarray, geo: np.ndarray,
@@ -141,15 +143,15 @@ def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMat
     the longest of those attacks' reach plus :data:`BODY_RADIUS` (metres), and per defender
     action the disjoint windows ``(n_defender, k)`` (padded with empty ones) of launch
     offsets at which it counters at least one of them, widened by :data:`TIME_EPS`. Cached
-    on the context per successor array, which the action table shares between actions
-    ending in one pose node.
+    on the context per successor set (:attr:`usdfight.plan.features.ActionTable.successor_set`:
+    actions ending in one pose node share one).
     """
     table = ctx.tables[attacker]
+    key = (attacker, defender, int(table.successor_set[current]))
+    cached = ctx.signs.get(key, _UNSEEN)
+    if cached is not _UNSEEN:
+        return cached
     following = table.successors[current]
-    key = (attacker, defender, id(following))
-    hit = ctx.signs.get(key)
-    if hit is not None and hit[0] is following:
-        return hit[1]
     attacks = following[table.kind[following] == ATTACK]
     signs = None
     if len(attacks):
@@ -165,7 +167,7 @@ def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMat
             lo[d, :len(starts)] = starts
             hi[d, :len(ends)] = ends
         signs = (reach, lo, hi)
-    ctx.signs[key] = (following, signs)
+    ctx.signs[key] = signs
     return signs
 
 

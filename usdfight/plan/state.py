@@ -157,13 +157,15 @@ class Context:
     """Per avatar, ``(n,)`` farthest the hips get from the launch point during each action
     (metres), measured when first needed."""
     signs: dict = field(default_factory=dict)
-    """Cache of :func:`_attack_signs`: per (attacker, defender, successor array) the reach
-    and counter windows, filled as the search meets them."""
+    """Cache of :func:`usdfight.plan.pruning._attack_signs`: per (attacker, defender,
+    attacker's successor set index) the reach and counter windows, filled as the search meets
+    them."""
     bearings: dict = field(default_factory=dict)
     """Per avatar, ``(n,)`` bearing of each action's effector at impact in its start body
     frame (radians), measured when first needed."""
     reactions: dict = field(default_factory=dict)
-    """Cache of :func:`reaction_terms` per action table."""
+    """Cache of :func:`usdfight.plan.expansion.reaction_terms`, keyed by the action table
+    object itself (tables compare and hash by identity)."""
     time_offset: float = 0.0
     """Shot time of the bout's time 0, seconds: guard draws are keyed by shot time, so a
     window of a crowd solve draws what one long bout draws."""
