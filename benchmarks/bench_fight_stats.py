@@ -35,6 +35,7 @@ sys.path.insert(0, str(REPO))
 
 from usdfight.fightstats import FighterStats, fighter_stats, pooled
 from usdfight.plan import solve_bout
+from usdfight.plan.cache import PlannerCache
 from usdfight.records import Fighter, MotionLibrary, Style
 
 MOCAP = REPO.parent / "shared" / "mocap"
@@ -124,9 +125,11 @@ def bouts(seconds: float, general: Style, with_cmu: bool):
 def solve_stats(bout: Bout, seeds: list[int]) -> tuple[dict[str, list[FighterStats]], float]:
     """Per fighter path its stats of every seed, and the solves' CPU seconds."""
     per_fighter: dict[str, list[FighterStats]] = {f.path: [] for f in bout.fighters}
+    cache = PlannerCache()
     t0 = time.process_time()
     for seed in seeds:
-        result = solve_bout(bout.fighters, bout.libraries, bout.frame_count, bout.fps, seed)
+        result = solve_bout(bout.fighters, bout.libraries, bout.frame_count, bout.fps, seed,
+                            cache=cache)
         for path, stats in fighter_stats(result, bout.libraries, bout.fighters).items():
             per_fighter[path].append(stats)
     return per_fighter, time.process_time() - t0

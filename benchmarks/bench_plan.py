@@ -30,6 +30,7 @@ sys.path.insert(0, str(REPO))
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import DEFAULT_BEAM, make_context
+from usdfight.plan.cache import PlannerCache
 from usdfight.plan.search import Searcher
 from usdfight.plan.verify import critical_leaves, tree
 from usdfight.records import Fighter, Style
@@ -48,9 +49,9 @@ def pair(library: str, depth: int, reaction_library: str = "") -> list[Fighter]:
                     reaction_library=reaction_library)]
 
 
-def replay(fighters, libraries, frames, log, depth, samples, tree_budget):
+def replay(fighters, libraries, frames, log, depth, samples, tree_budget, cache):
     """Leaves/critical ratio and min-max/alpha-beta CPU ratio over sampled decisions."""
-    ctx = make_context(fighters, libraries, frames, FPS, beam=DEFAULT_BEAM)
+    ctx = make_context(fighters, libraries, frames, FPS, beam=DEFAULT_BEAM, cache=cache)
     picks = log[:: max(1, len(log) // samples)][:samples]
     ratios, speedups = [], []
     for chooser, state, uses in picks:
@@ -78,10 +79,11 @@ def run(name, libraries, library, reaction_library, depths, seconds, samples, tr
     lib = libraries[library]
     frames = int(seconds * FPS) + 1
     # Once per library, not per animation second: the action table and counter matrices
-    # (cached between bouts) and loading the compiled search kernels; timed apart so the
+    # (kept between bouts by the cache) and loading the compiled search kernels; timed apart so the
     # table's figures are the search's own cost whichever depth comes first.
+    cache = PlannerCache()
     t0 = time.process_time()
-    solve_bout(pair(library, 1, reaction_library), libraries, 2, FPS, seed=1)
+    solve_bout(pair(library, 1, reaction_library), libraries, 2, FPS, seed=1, cache=cache)
     setup = time.process_time() - t0
     print(f"\n{name}: {len(lib.actions)} actions, {len(lib.nodes)} pose nodes, "
           f"{len(lib.counters)} counter rows; {seconds:.0f} s bouts at {FPS:.0f} fps, "
@@ -94,11 +96,13 @@ def run(name, libraries, library, reaction_library, depths, seconds, samples, tr
         fighters = pair(library, depth, reaction_library)
         log: list = []
         t0 = time.process_time()
-        result = solve_bout(fighters, libraries, frames, FPS, seed=1, decision_log=log)
+        result = solve_bout(fighters, libraries, frames, FPS, seed=1, decision_log=log,
+                            cache=cache)
         cpu = time.process_time() - t0
         stats = result.stats
         branching = stats["branching"]
-        ratios, speedups = replay(fighters, libraries, frames, log, depth, samples, tree_budget)
+        ratios, speedups = replay(fighters, libraries, frames, log, depth, samples, tree_budget,
+                                  cache)
         ratio = f"{np.mean(ratios):.2f} (n={len(ratios)})" if ratios else "-"
         speed = f"{np.mean(speedups):.1f}x" if speedups else "-"
         print(f"{depth:>5} {cpu / seconds:>8.3f} {stats['decisions']:>9} "

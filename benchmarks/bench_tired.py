@@ -52,6 +52,7 @@ from test_synth_tired import condition  # the figures of the tired-performer tes
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import DEFAULT_BEAM
+from usdfight.plan.cache import PlannerCache
 from usdfight.synth.boxing import STYLES
 from usdfight.synth.take import generate_take
 
@@ -96,13 +97,15 @@ def library_for(name: str, energetic):
     return library
 
 
-def bouts(libraries, starts: int, depth_a: int, depth_b: int, beam: int | None = DEFAULT_BEAM):
-    """(wins, losses of the left fighter, damage it gave, damage it took, CPU s)."""
+def bouts(libraries, starts: int, depth_a: int, depth_b: int, beam: int | None = DEFAULT_BEAM,
+          cache: PlannerCache | None = None):
+    """(wins, losses of the left fighter, damage it gave, damage it took, CPU s); ``cache``
+    keeps the action tables from one call to the next."""
     wins, losses, given, taken = 0, 0, 0.0, 0.0
     t0 = time.process_time()
     for k in range(starts):
         fighters = start(k, GENERAL, GENERAL, depth_a, depth_b, library_a="tired")
-        result = solve_bout(fighters, libraries, FRAMES, FPS, seed=k, beam=beam)
+        result = solve_bout(fighters, libraries, FRAMES, FPS, seed=k, beam=beam, cache=cache)
         left, right = sorted(result.motions, key=lambda m: m.lpos[0, 0, 0])
         a, b = left.summary["damage_given"], right.summary["damage_given"]
         wins += a > b
@@ -147,18 +150,19 @@ def main(argv=None) -> int:
     header += " CPU s |"
     print(header)
     print("|" + "---|" * (header.count("|") - 1), flush=True)
+    cache = PlannerCache()
     for name in names:
         library = library_for(name, energetic)
         libraries = {"energetic": energetic, "tired": library}
         hits = [a.hit_frame / library.fps for a in library.actions if a.kind == "attack"]
-        deep = bouts(libraries, args.starts, 5, 2, beam)
+        deep = bouts(libraries, args.starts, 5, 2, beam, cache)
         line = (f"| {name} | {len(library.actions)} | "
                 f"{len(library.actions) / len(energetic.actions):.2f} | "
                 f"{float(np.median(hits)):.2f} | {deep[0]} of {args.starts} | "
                 f"{deep[2]:.1f} / {deep[3]:.1f} |")
         cpu = deep[4]
         if args.equal:
-            equal = bouts(libraries, args.starts, 3, 3, beam)
+            equal = bouts(libraries, args.starts, 3, 3, beam, cache)
             line += f" {equal[1]} of {args.starts} | {equal[2]:.1f} / {equal[3]:.1f} |"
             cpu += equal[4]
         print(f"{line} {cpu:.0f} |", flush=True)

@@ -49,7 +49,8 @@ def tiny_library(name: str = "/Libraries/tiny") -> records.MotionLibrary:
 
 
 def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
-                   initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0):
+                   initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0,
+                   cache=None):
     """Kinematic stand-in for solve_bout: walk to 1 m of the nearest opponent, face it,
     launch a 'jab' every half second of its own clock, hit when within 1.2 m. Like the
     planner it continues ``initial_states`` (the jab clock and the damage totals) and reports

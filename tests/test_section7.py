@@ -19,6 +19,7 @@ import pytest
 
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
+from usdfight.plan.cache import PlannerCache
 from usdfight.records import Fighter, Style
 from usdfight.synth.take import generate_take
 
@@ -70,13 +71,19 @@ def swapped(fighters: list[Fighter]) -> list[Fighter]:
     return [dataclasses.replace(b, path=a.path), dataclasses.replace(a, path=b.path)]
 
 
-def bouts(libraries, make, frames=FRAMES):
+@pytest.fixture(scope="session")
+def cache():
+    """One planner cache for the session: every bout here plays the same three libraries."""
+    return PlannerCache()
+
+
+def bouts(libraries, cache, make, frames=FRAMES):
     """Summaries by role ("A" is the fighter placed on the left) for original and swapped runs."""
     out = {"original": [], "swapped": []}
     for k in range(STARTS):
         fighters = make(k)
         for variant, order in (("original", fighters), ("swapped", swapped(fighters))):
-            result = solve_bout(order, libraries, frames, FPS, seed=k)
+            result = solve_bout(order, libraries, frames, FPS, seed=k, cache=cache)
             by_position = sorted(result.motions, key=lambda m: m.lpos[0, 0, 0])
             out[variant].append((by_position[0].summary, by_position[1].summary, result))
     return out
@@ -86,8 +93,8 @@ def share(flags) -> float:
     return float(np.mean(flags))
 
 
-def test_deeper_search_beats_shallower_over_twenty_bouts(libraries):
-    runs = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 4, 2))
+def test_deeper_search_beats_shallower_over_twenty_bouts(libraries, cache):
+    runs = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 4, 2))
     for variant, results in runs.items():
         wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
         assert share(wins) >= 0.8, (variant, wins)
@@ -95,8 +102,8 @@ def test_deeper_search_beats_shallower_over_twenty_bouts(libraries):
     assert np.mean(pruned) >= 0.4
 
 
-def test_tired_fighter_loses_at_equal_depth(libraries):
-    equal = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
+def test_tired_fighter_loses_at_equal_depth(libraries, cache):
+    equal = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
     for variant, results in equal.items():
         losses = [a["damage_given"] < b["damage_given"] for a, b, _ in results]
         assert share(losses) > 0.5, (variant, losses)
@@ -109,16 +116,16 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
     "energetic fighter's in 0.18 s, inside the 0.2 s reaction time, so the tired fighter can "
     "only anticipate them, and its lower guard stops fewer; depth still wins between equals "
     "(energetic 5 v 2: 8 of 8). Issue 5 asks for >= 60% of bouts"))
-def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
-    deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
+def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries, cache):
+    deeper = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
         wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
         assert share(wins) >= 0.6, (variant, wins)
 
 
-def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxers(libraries):
-    inside = bouts(libraries, lambda k: start(k, INFIGHTER, INFIGHTER, 2, 2))
-    outside = bouts(libraries, lambda k: start(k, OUTBOXER, OUTBOXER, 2, 2))
+def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxers(libraries, cache):
+    inside = bouts(libraries, cache, lambda k: start(k, INFIGHTER, INFIGHTER, 2, 2))
+    outside = bouts(libraries, cache, lambda k: start(k, OUTBOXER, OUTBOXER, 2, 2))
     for variant in inside:
         near = np.median([a["median_distance_m"] for a, _, _ in inside[variant]])
         far = np.median([a["median_distance_m"] for a, _, _ in outside[variant]])
@@ -132,14 +139,14 @@ def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxer
         assert short_share(inside[variant]) > short_share(outside[variant])
 
 
-def test_path_followers_pass_the_checkpoints_in_order(libraries):
+def test_path_followers_pass_the_checkpoints_in_order(libraries, cache):
     checkpoints = np.array([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0], [0.0, 4.0]])
 
     def make(k):
         return [dataclasses.replace(f, path_points=checkpoints)
                 for f in start(k, PATH_FOLLOWER, PATH_FOLLOWER, 3, 3)]
 
-    runs = bouts(libraries, make)
+    runs = bouts(libraries, cache, make)
     for variant, results in runs.items():
         # Checkpoints are taken strictly in order (the next one only after the current), so
         # the count passed is how far along the path each follower got.
@@ -156,8 +163,8 @@ def _catch_times(runs):
                       for _, _, r in results] for variant, results in runs.items()}
 
 
-def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
-    one = bouts(libraries, lambda k: start(k, CHASER, RUNAWAY, 3, 3, library_a="runner",
+def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries, cache):
+    one = bouts(libraries, cache, lambda k: start(k, CHASER, RUNAWAY, 3, 3, library_a="runner",
                                            library_b="runner"))
     one_times = _catch_times(one)
     for variant, times in one_times.items():
@@ -179,7 +186,7 @@ def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
                                ("swapped", [dataclasses.replace(fighters[2], path="/Shot/A"),
                                             fighters[1],
                                             dataclasses.replace(fighters[0], path="/Shot/C")])):
-            result = solve_bout(order, libraries, FRAMES, FPS, seed=k)
+            result = solve_bout(order, libraries, FRAMES, FPS, seed=k, cache=cache)
             caught = next((e.time for e in result.events if e.kind == "caught"), SECONDS)
             two[variant].append(caught)
     for variant in one_times:
@@ -187,9 +194,9 @@ def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
             variant, two[variant], one_times[variant])
 
 
-def test_no_single_action_exceeds_fifteen_percent_of_launches_over_a_minute(libraries):
+def test_no_single_action_exceeds_fifteen_percent_of_launches_over_a_minute(libraries, cache):
     fighters = start(0, GENERAL, GENERAL, 3, 3)
-    result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=0)
+    result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=0, cache=cache)
     for motion in result.motions:
         chosen = [launch.action for launch in motion.launches if not launch.forced]
         most = max(chosen.count(name) for name in set(chosen))

@@ -27,15 +27,23 @@ import logging
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
+from typing import TYPE_CHECKING
 
 from usdfight import records
 from usdfight.crowd.pieces import GroupPiece, GroupTask, Solver, solve_group
 from usdfight.errors import BadInput, BadUsage, MissingExtra
 
+if TYPE_CHECKING:
+    from usdfight.plan.cache import PlannerCache
+
 log = logging.getLogger(__name__)
 
 _WORKER_LIBRARIES: dict[str, records.MotionLibrary] = {}
 _WORKER_SOLVER: Solver | None = None
+_WORKER_CACHE: PlannerCache | None = None
+"""The planner cache of this worker process (pool or Dask), made by its first task: it lives
+as long as the process, so every group the worker solves reuses the action tables and
+counter matrices of the crowd's few libraries."""
 
 
 def resolve_workers(workers: int) -> int:
@@ -57,15 +65,25 @@ def _init_worker(libraries: dict[str, records.MotionLibrary], solver: Solver | N
     _WORKER_SOLVER = solver
 
 
+def _worker_cache() -> PlannerCache:
+    """This worker process's planner cache (:data:`_WORKER_CACHE`)."""
+    global _WORKER_CACHE
+    from usdfight.plan.cache import PlannerCache
+
+    if _WORKER_CACHE is None:
+        _WORKER_CACHE = PlannerCache()
+    return _WORKER_CACHE
+
+
 def _solve_in_worker(task: GroupTask) -> GroupPiece:
     """Solve one task with the libraries the initializer left in this process."""
-    return solve_group(task, _WORKER_LIBRARIES, _WORKER_SOLVER)
+    return solve_group(task, _WORKER_LIBRARIES, _WORKER_SOLVER, _worker_cache())
 
 
 def _solve_on_dask(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                    solver: Solver | None) -> GroupPiece:
     """Solve one task on a Dask worker (the libraries arrive as a scattered future)."""
-    return solve_group(task, libraries, solver)
+    return solve_group(task, libraries, solver, _worker_cache())
 
 
 def _task_cost(task: GroupTask) -> tuple:
@@ -81,7 +99,11 @@ class TaskRunner:
         self.libraries = libraries
         self.workers = resolve_workers(workers)
         self.scheduler = scheduler
+        from usdfight.plan.cache import PlannerCache
+
         self.solver = solver
+        self.cache = PlannerCache()
+        """The planner cache of the groups this process solves (the serial backend)."""
         self._pool: ProcessPoolExecutor | None = None
         self._client = None
         self._libraries_future = None
@@ -143,4 +165,4 @@ class TaskRunner:
             order = sorted(range(len(tasks)), key=lambda i: _task_cost(tasks[i]))
             futures = {i: self._pool.submit(_solve_in_worker, tasks[i]) for i in order}
             return [futures[i].result() for i in range(len(tasks))]
-        return [solve_group(task, self.libraries, self.solver) for task in tasks]
+        return [solve_group(task, self.libraries, self.solver, self.cache) for task in tasks]

@@ -18,6 +18,7 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,13 +28,18 @@ from usdfight.errors import EmptyLibrary, UnreadableFile
 from usdfight.fileio import atomic_path
 from usdfight.motion.floor import place_on_floor
 
+if TYPE_CHECKING:
+    from usdfight.plan.cache import PlannerCache
+
 log = logging.getLogger(__name__)
 
 Solver = Callable[..., records.BoutResult]
 """``solve_bout(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
-initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0)``:
+initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0, cache=None)``:
 ``stats["end_states"]`` of one window is passed as ``initial_states`` of the next (see
-:func:`usdfight.plan.solve_bout`)."""
+:func:`usdfight.plan.solve_bout`), and ``cache`` is the planner cache of whoever runs the
+group (a :class:`~usdfight.plan.cache.PlannerCache`, or None), which another solver may
+ignore."""
 
 
 @dataclass(frozen=True)
@@ -164,12 +170,14 @@ def idle_motion(library: records.MotionLibrary, position: tuple[float, float], h
 
 
 def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
-                solver: Solver | None = None) -> GroupPiece:
+                solver: Solver | None = None, cache: PlannerCache | None = None) -> GroupPiece:
     """Solve one group over its window and join it to the previous window.
 
     ``solver`` defaults to :func:`usdfight.plan.solve_bout`; it receives the task's fighters
-    and returns motions over ``task.window.frame_count`` frames, which are then offset-blended
-    onto ``task.previous_pose`` and moved to shot time.
+    and ``cache`` (the caller's :class:`~usdfight.plan.cache.PlannerCache`, so the tables of
+    the crowd's libraries are measured once for every group it solves) and returns motions
+    over ``task.window.frame_count`` frames, which are then offset-blended onto
+    ``task.previous_pose`` and moved to shot time.
     """
     window = task.window
     count = window.frame_count
@@ -194,7 +202,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                         budget_nodes=task.budget_nodes,
                         initial_states=dict(task.initial_states) or None,
                         search_frames=task.search_frames, outcome_seed=task.shot_seed,
-                        time_offset=window.start / task.fps)
+                        time_offset=window.start / task.fps, cache=cache)
         for motion in result.motions:
             lrot[motion.fighter] = np.asarray(motion.lrot, dtype=float)
             lpos[motion.fighter] = np.asarray(motion.lpos, dtype=float)

@@ -17,14 +17,14 @@ import logging
 import math
 import zlib
 from collections import Counter as Tally
-from collections import OrderedDict
 
 import numpy as np
 
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
+from usdfight.plan.cache import PlannerCache
 from usdfight.plan.expansion import child, expand
-from usdfight.plan.features import ActionTable, build_action_table, counter_matrix
+from usdfight.plan.features import ActionTable
 from usdfight.plan.search import Searcher
 from usdfight.plan.state import (
     REPETITION_WINDOW,
@@ -47,58 +47,6 @@ DEFAULT_BEAM = 10
 """Default plausibility beam (choices expanded per node with two or more plies below it):
 full width costs ``b ** (depth / 2)`` expansions of ``b`` choices each, and a paper-sized
 library has ``b`` of several hundred, so depth 4 is out of reach without it."""
-
-CACHE_ENTRIES = 256
-"""Action tables (and as many counter matrices) kept between bouts: a crowd solves one
-bout per group and window, all over the same few libraries, so entries are reused."""
-
-_TABLE_CACHE: OrderedDict = OrderedDict()
-_COUNTER_CACHE: OrderedDict = OrderedDict()
-
-
-def _remember(cache: OrderedDict, key, entry) -> None:
-    """Store ``entry`` as the most recent of a least-recently-used cache."""
-    cache[key] = entry
-    cache.move_to_end(key)
-    while len(cache) > CACHE_ENTRIES:
-        cache.popitem(last=False)
-
-
-def _table(fighter: Fighter, libraries: dict[str, MotionLibrary],
-           need_reactions: bool = True) -> ActionTable:
-    """The fighter's action table, measured once per (library, reaction library) objects.
-
-    The table depends only on the two libraries (their keys name the sources) and on
-    whether reactions are needed, so fighters sharing them share one table object (its
-    ``fighter`` field names the first of them, a label only); that also keeps the counter
-    matrices, cached per pair of tables, valid from one bout to the next.
-    """
-    own = libraries[fighter.library]
-    borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
-    key = (fighter.library, id(own), len(own.actions), fighter.reaction_library, id(borrowed),
-           need_reactions)
-    entry = _TABLE_CACHE.get(key)
-    if entry is not None and entry[0] is own and entry[1] is borrowed:
-        _TABLE_CACHE.move_to_end(key)
-        return entry[2]
-    table = build_action_table(fighter, libraries, need_reactions)
-    _remember(_TABLE_CACHE, key, (own, borrowed, table))
-    return table
-
-
-def _counters(attacker: ActionTable, defender: ActionTable,
-              libraries: dict[str, MotionLibrary]):
-    """The counter matrix between two tables, computed once per pair of table objects."""
-    home = defender.sources[0][0]
-    key = (id(attacker), id(defender), id(libraries.get(home)))
-    entry = _COUNTER_CACHE.get(key)
-    if entry is not None and entry[0] is attacker and entry[1] is defender \
-            and entry[2] is libraries.get(home):
-        _COUNTER_CACHE.move_to_end(key)
-        return entry[3]
-    matrix = counter_matrix(attacker, defender, libraries)
-    _remember(_COUNTER_CACHE, key, (attacker, defender, libraries.get(home), matrix))
-    return matrix
 
 
 @contextlib.contextmanager
@@ -265,19 +213,22 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
 
 def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
                  frame_count: int, fps: float, beam: int | None = None,
-                 search_frames: int | None = None) -> Context:
+                 search_frames: int | None = None, cache: PlannerCache | None = None) -> Context:
     """Validate the inputs and build the search context (tables, counters, teams, horizon).
 
     ``search_frames`` (default ``frame_count``) is how long the search believes the bout
-    lasts: nodes from its last frame on are leaves.
+    lasts: nodes from its last frame on are leaves. The action tables and counter matrices
+    come from ``cache`` (default: made for this context alone).
     """
     _validate(fighters, libraries, frame_count, fps)
+    if cache is None:
+        cache = PlannerCache()
     # A chase (paper Table 1): some fighter cannot score by hitting (its damage-given weights
     # are zero): it is a runaway, the others chase it, and catching replaces hitting, so
     # nobody needs hit reactions.
     runaways = [f.style.wd_plus_short == 0 and f.style.wd_plus_long == 0 for f in fighters]
     chase = any(runaways)
-    tables = [_table(f, libraries, need_reactions=not chase) for f in fighters]
+    tables = [cache.action_table(f, libraries, need_reactions=not chase) for f in fighters]
     if not chase:
         for fighter, table in zip(fighters, tables):
             if not table.has_attacks:
@@ -295,8 +246,8 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
     counters = {}
     for i in range(len(fighters)):
         for j in opponents[i]:
-            counters[(i, j)] = _counters(tables[i], tables[j], libraries)
-            counters[(j, i)] = _counters(tables[j], tables[i], libraries)
+            counters[(i, j)] = cache.counter_matrix(tables[i], tables[j], libraries)
+            counters[(j, i)] = cache.counter_matrix(tables[j], tables[i], libraries)
     frames = max(frame_count, search_frames or 0)
     horizon = (frames - 1) / fps if frames > 1 else 1.0 / fps
     ctx = Context(paths=paths, tables=tables, styles=[f.style for f in fighters],
@@ -316,7 +267,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                decision_log: list | None = None, progress=None,
                initial_states: dict[str, dict] | None = None,
                search_frames: int | None = None, outcome_seed: int | None = None,
-               time_offset: float = 0.0) -> BoutResult:
+               time_offset: float = 0.0, cache: PlannerCache | None = None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -357,9 +308,15 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     strike's shot time, ``time_offset`` seconds plus the bout's own
     (:func:`usdfight.plan.expansion.outcome_draw`): a crowd window passes the shot seed and its
     start, so its strikes end as in one long bout.
+
+    ``cache`` keeps the action tables, counter matrices and measured takes for the caller's
+    next bouts over the same libraries (a crowd solves many; see
+    :class:`usdfight.plan.cache.PlannerCache`); by default they are measured for this bout.
     """
+    if cache is None:
+        cache = PlannerCache()
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
-                       search_frames=search_frames)
+                       search_frames=search_frames, cache=cache)
     ctx.time_offset = float(time_offset)
     outcome_seed = seed if outcome_seed is None else outcome_seed
     tables = ctx.tables
@@ -461,8 +418,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         library = libraries[fighter.library]
         timeline = [Segment(s.start, s.library, s.action, s.x, s.z, s.heading, end)
                     for s, end in segments[i]]
-        lrot, lpos = synthesize(timeline, libraries, fighter.library,
-                                frame_count, fps)
+        lrot, lpos = synthesize(timeline, libraries, fighter.library, frame_count, fps,
+                                cache=cache)
         motions.append(FighterMotion(fighter=fighter.path, skeleton=library.takes[0].skeleton,
                                      joints=library.joints, lrot=lrot, lpos=lpos,
                                      team=fighter.team, launches=launches[i]))

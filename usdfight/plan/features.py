@@ -124,7 +124,7 @@ class ActionTable:
 def _action_features(library: MotionLibrary, action: Action, cache: dict) -> dict:
     """Measured features of one action from its take (see :class:`ActionTable`)."""
     take = library.takes[action.take]
-    key = id(take)
+    key = take  # clips hash by identity
     if key not in cache:
         grot, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
         cache[key] = (grot, gpos, headings(gpos, library.joints))

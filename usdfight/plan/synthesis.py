@@ -11,7 +11,6 @@ contact began; between contacts that shift eases back linearly, so nothing pops.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +19,7 @@ from usdfight.analysis.bodyframe import headings
 from usdfight.analysis.contacts import foot_contacts
 from usdfight.motion.rotations import quat_from_yaw, quat_mul, quat_normalize
 from usdfight.motion.skeleton import Skeleton, fk, rest_positions
+from usdfight.plan.cache import PlannerCache
 from usdfight.records import MotionLibrary
 
 BLEND_SECONDS = 0.15
@@ -44,37 +44,16 @@ class Segment:
     it (a caught runaway and its chaser stop where the catch left them)."""
 
 
-LIBRARY_CACHE_ENTRIES = 16
-"""Libraries whose measured takes are kept between calls (a crowd plays a few libraries
-in every window), least recently used dropped first."""
+def _measured_take(library: MotionLibrary, take_index: int,
+                   cache: PlannerCache) -> tuple[np.ndarray, np.ndarray]:
+    """(world joint positions (F, J, 3), headings (F,)) of a take, measured once per cache."""
+    take = library.takes[take_index]
 
-_LIBRARY_CACHE: OrderedDict = OrderedDict()
-_SKELETON_CACHE: OrderedDict = OrderedDict()
+    def measure() -> tuple[np.ndarray, np.ndarray]:
+        _, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
+        return gpos, headings(gpos, library.joints)
 
-
-def _library_takes(library: MotionLibrary) -> dict:
-    """Per-take measurements of ``library`` kept across calls: take index -> (gpos, headings)."""
-    entry = _LIBRARY_CACHE.get(id(library))
-    if entry is None or entry[0] is not library:
-        entry = (library, {})
-        _LIBRARY_CACHE[id(library)] = entry
-        while len(_LIBRARY_CACHE) > LIBRARY_CACHE_ENTRIES:
-            _LIBRARY_CACHE.popitem(last=False)
-    _LIBRARY_CACHE.move_to_end(id(library))
-    return entry[1]
-
-
-def _take_headings(library: MotionLibrary, take_index: int, cache: dict):
-    """(world joint positions (F, J, 3), headings (F,)) of a take, measured once per library."""
-    key = (id(library), take_index)
-    if key not in cache:
-        measured = _library_takes(library)
-        if take_index not in measured:
-            take = library.takes[take_index]
-            _, gpos = fk(take.lrot, take.lpos, take.skeleton.parents)
-            measured[take_index] = (gpos, headings(gpos, library.joints))
-        cache[key] = measured[take_index]
-    return cache[key]
+    return cache.measured_take(take, library.joints, measure)
 
 
 def _joint_mapping(target: Skeleton, source: Skeleton) -> np.ndarray:
@@ -83,25 +62,18 @@ def _joint_mapping(target: Skeleton, source: Skeleton) -> np.ndarray:
     return np.array([names.get(name, -1) for name in target.names], dtype=int)
 
 
-def _retarget(target: Skeleton, source: Skeleton) -> tuple[np.ndarray, float]:
+def _retarget(target: Skeleton, source: Skeleton, cache: PlannerCache) -> tuple[np.ndarray, float]:
     """(joint mapping (J_target,), height ratio) from ``source`` to ``target``, cached."""
-    key = (id(target), id(source))
-    entry = _SKELETON_CACHE.get(key)
-    if entry is None or entry[0] is not target or entry[1] is not source:
-        ratio = _height(target) / max(_height(source), 1e-6)
-        entry = (target, source, _joint_mapping(target, source), ratio)
-        _SKELETON_CACHE[key] = entry
-        while len(_SKELETON_CACHE) > LIBRARY_CACHE_ENTRIES:
-            _SKELETON_CACHE.popitem(last=False)
-    return entry[2], entry[3]
+    return cache.retarget(target, source, lambda: (
+        _joint_mapping(target, source), _height(target) / max(_height(source), 1e-6)))
 
 
 def _pose(library: MotionLibrary, action_index: int, local_time: float, segment: Segment,
-          skeleton: Skeleton, cache: dict) -> tuple[np.ndarray, np.ndarray]:
+          skeleton: Skeleton, cache: PlannerCache) -> tuple[np.ndarray, np.ndarray]:
     """Placed pose ``(J, 4)``, ``(J, 3)`` of an action at ``local_time`` s after its launch."""
     action = library.actions[action_index]
     take = library.takes[action.take]
-    gpos, heading = _take_headings(library, action.take, cache)
+    gpos, heading = _measured_take(library, action.take, cache)
     position = action.start + local_time * take.fps
     position = float(np.clip(position, 0, take.frame_count - 1))
     lo = int(np.floor(position))
@@ -124,7 +96,7 @@ def _pose(library: MotionLibrary, action_index: int, local_time: float, segment:
     lpos[root] = placed
     if take.skeleton is skeleton or take.skeleton.names == skeleton.names:
         return lrot, lpos
-    mapping, scale = _retarget(skeleton, take.skeleton)
+    mapping, scale = _retarget(skeleton, take.skeleton, cache)
     out_rot = np.tile([0.0, 0.0, 0.0, 1.0], (skeleton.joint_count, 1))
     out_pos = skeleton.offsets.copy()
     present = mapping >= 0
@@ -144,19 +116,21 @@ def _height(skeleton: Skeleton) -> float:
 
 
 def synthesize(segments: list[Segment], libraries: dict[str, MotionLibrary], home: str,
-               frame_count: int, fps: float, plant_feet: bool = True
-               ) -> tuple[np.ndarray, np.ndarray]:
+               frame_count: int, fps: float, plant_feet: bool = True,
+               cache: PlannerCache | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Local rotations ``(F, J, 4)`` and translations ``(F, J, 3)`` (metres) of a timeline.
 
     ``home`` is the key of the fighter's own library, whose skeleton the arrays index.
+    ``cache`` keeps the measured takes for later calls (default: this call only).
     """
+    if cache is None:
+        cache = PlannerCache()
     library = libraries[home]
     skeleton = library.takes[0].skeleton
     joint_count = skeleton.joint_count
     lrot = np.zeros((frame_count, joint_count, 4))
     lpos = np.zeros((frame_count, joint_count, 3))
     starts = np.array([s.start for s in segments])
-    cache: dict = {}
     for f in range(frame_count):
         time = f / fps
         i = max(int(np.searchsorted(starts, time + 1e-9, side="right")) - 1, 0)
