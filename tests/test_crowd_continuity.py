@@ -70,7 +70,7 @@ def test_an_action_in_progress_at_a_boundary_runs_on_into_the_next_window(whole,
         pieces, _ = load_pieces(work / f"w{w:04d}.npz")
         for piece in pieces:
             for path, state in piece.end_states.items():
-                if state["remaining"] > 0 and state["elapsed"] > 0:
+                if state.remaining > 0 and state.elapsed > 0:
                     running += 1
                     motion = next(m for m in whole.motions if m.fighter == path)
                     # one bout launched it before the boundary and nothing at the boundary
@@ -82,16 +82,16 @@ def test_damage_totals_and_knockdown_state_carry_over(whole, windowed):
     result, _ = windowed
     for path, state in whole.stats["end_states"].items():
         carried = result.stats["end_states"][path]
-        assert carried["damage_given"] == pytest.approx(state["damage_given"])
-        assert carried["damage_taken"] == pytest.approx(state["damage_taken"])
-        assert carried["damage_taken"] > 0
-        assert carried["knocked_down"] == state["knocked_down"]
+        assert carried.damage_given == pytest.approx(state.damage_given)
+        assert carried.damage_taken == pytest.approx(state.damage_taken)
+        assert carried.damage_taken > 0
+        assert carried.knocked_down == state.knocked_down
     for motion in result.motions:
         # Hits landed, and what went through the guard of blocked strikes.
         given = sum(e.damage for e in result.events if e.kind == "hit" and e.actor == motion.fighter)
         given += sum(e.damage for e in result.events
                      if e.kind == "block" and e.target == motion.fighter)
-        assert result.stats["end_states"][motion.fighter]["damage_given"] == pytest.approx(given)
+        assert result.stats["end_states"][motion.fighter].damage_given == pytest.approx(given)
 
 
 def test_the_pose_never_jumps_at_a_join(whole, windowed):

@@ -53,8 +53,8 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
                    cache=None):
     """Kinematic stand-in for solve_bout: walk to 1 m of the nearest opponent, face it,
     launch a 'jab' every half second of its own clock, hit when within 1.2 m. Like the
-    planner it continues ``initial_states`` (the jab clock and the damage totals) and reports
-    ``stats["end_states"]``."""
+    planner it continues ``initial_states`` (the jab clock, carried as ``frames_elapsed``, and
+    the damage totals) and reports ``stats["end_states"]``."""
     initial_states = initial_states or {}
     rng = np.random.default_rng(seed)
     count = len(fighters)
@@ -66,7 +66,8 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
     lpos = np.tile(TINY_OFFSETS, (count, frame_count, 1, 1)).astype(float)
     launches = [[] for _ in range(count)]
     events = []
-    clock = [int(initial_states.get(f.path, {}).get("clock", 0)) for f in fighters]
+    clock = [int(initial_states[f.path].frames_elapsed) if f.path in initial_states else 0
+             for f in fighters]
     for frame in range(frame_count):
         step = np.zeros_like(position)
         for i, fighter in enumerate(fighters):
@@ -101,13 +102,13 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
     events.sort(key=lambda e: (e.time, e.actor))
     end_states = {}
     for i, fighter in enumerate(fighters):
-        before = initial_states.get(fighter.path, {})
-        end_states[fighter.path] = {
-            "clock": clock[i] + frame_count - 1,
-            "position": [float(position[i, 0]), float(position[i, 1])],
-            "heading": float(heading[i]),
-            "damage_given": float(before.get("damage_given", 0.0)) + sum(
-                e.damage for e in events if e.actor == fighter.path)}
+        before = initial_states.get(fighter.path)
+        end_states[fighter.path] = records.EndState(
+            action="jab", library=fighter.library, elapsed=(clock[i] + frame_count - 1) / fps,
+            frames_elapsed=float(clock[i] + frame_count - 1), remaining=0.0,
+            position=(float(position[i, 0]), float(position[i, 1])), heading=float(heading[i]),
+            damage_given=(before.damage_given if before else 0.0) + sum(
+                e.damage for e in events if e.actor == fighter.path))
     return records.BoutResult(motions, events, fps, {"decisions": frame_count,
                                                      "end_states": end_states})
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import plan_fixtures as pf
@@ -13,6 +14,7 @@ from usdfight.motion.skeleton import fk
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import select
 from usdfight.plan.synthesis import plant_support_feet
+from usdfight.records import EndState, Event
 
 
 @pytest.fixture(scope="module")
@@ -165,8 +167,22 @@ def test_progress_is_reported_in_frames_planned(libraries):
 def _continue(first, fighters):
     """The fighters placed where ``first`` left them, with its end states."""
     states = first.stats["end_states"]
-    return [dataclasses.replace(f, position=tuple(states[f.path]["position"]),
-                                heading=states[f.path]["heading"]) for f in fighters], states
+    return [dataclasses.replace(f, position=states[f.path].position,
+                                heading=states[f.path].heading) for f in fighters], states
+
+
+def test_end_states_come_back_from_their_json_form_unchanged(libraries):
+    """A crowd work file stores each EndState as JSON text: reading it back gives the very
+    same record, pending events (whose actor the file leaves out) included."""
+    a, b = pf.facing_pair(1.2, depth_a=3, depth_b=2)
+    states = solve_bout([a, b], libraries, 91, 30.0, seed=5).stats["end_states"]
+    assert all(isinstance(state, EndState) for state in states.values())
+    text = json.dumps({path: state.to_json() for path, state in states.items()}, sort_keys=True)
+    assert {path: EndState.from_json(values, path)
+            for path, values in json.loads(text).items()} == states
+    pending = dataclasses.replace(states["/Shot/A"], pending_events=(
+        Event(0.25, "hit", "/Shot/A", "/Shot/B", "jab", 3.5, (0.1, 1.5, 0.0)),))
+    assert EndState.from_json(json.loads(json.dumps(pending.to_json())), "/Shot/A") == pending
 
 
 @pytest.mark.parametrize("span", [77, 90])
@@ -193,8 +209,8 @@ def test_a_bout_cut_in_two_windows_launches_what_one_bout_launches(libraries, sp
     assert all(m.launches for m in second.motions)
     ends = whole.stats["end_states"]
     for path, state in second.stats["end_states"].items():
-        assert state["action"] == ends[path]["action"]
-        assert state["damage_given"] == pytest.approx(ends[path]["damage_given"])
+        assert state.action == ends[path].action
+        assert state.damage_given == pytest.approx(ends[path].damage_given)
 
 
 def test_the_chaser_never_runs_through_the_runaway_in_the_scenario_shot():

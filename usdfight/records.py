@@ -286,6 +286,125 @@ class Launch:
     """True for a hit reaction the fighter did not choose."""
 
 
+@dataclass(frozen=True)
+class EndState:
+    """Where the planner left one fighter at the last frame of a bout, to continue from there.
+
+    ``BoutResult.stats["end_states"]`` maps every fighter's prim path to one (a crowd solve
+    produces one per planning window). Passed as ``initial_states`` of the next window's
+    :func:`usdfight.plan.solve_bout`, which starts ON that last frame, it continues the action
+    in progress, counts the recent launches against repetition and emits the pending events.
+    Crowd work files and ``solve.usda`` store it as :meth:`to_json`. Times are seconds from
+    the last frame.
+    """
+
+    action: str
+    """Name of the action in progress."""
+    library: str
+    """Key of the library the action comes from."""
+    elapsed: float
+    """Seconds of the action played at the last frame."""
+    frames_elapsed: float
+    """The same in frames (not rounded)."""
+    remaining: float
+    """Seconds of the action left after the last frame (cut short when a hit interrupts
+    it), zero or more."""
+    position: tuple[float, float]
+    """Hips floor position (x, z) at the last frame, metres."""
+    heading: float
+    """Heading at the last frame, radians (0 faces +Z)."""
+    pending_hit: float | None = None
+    """Seconds from the last frame to the impact of the fighter's attack, still unresolved;
+    None when there is none."""
+    target: str = ""
+    """Prim path of the fighter that attack aims at, ``""`` when there is none."""
+    forced: tuple[str, str] | None = None
+    """(action name, library key) of the next action when it is forced (a hit reaction or
+    a get-up), None when the fighter chooses it."""
+    reacting: bool = False
+    """Whether the action in progress is a forced reaction or get-up (no strike lands until
+    it ends)."""
+    covered: float | None = None
+    """Seconds from the last frame during which the fighter still covers up after a hit
+    reaction, None when it does not."""
+    knocked_down: bool = False
+    """Whether the action in progress is a knockdown."""
+    checkpoint: int = 0
+    """Index of the next path checkpoint."""
+    damage_given: float = 0.0
+    """Damage given so far, this bout plus the state it continued (as :attr:`Event.damage`)."""
+    damage_taken: float = 0.0
+    """Damage taken so far, likewise."""
+    launches: tuple[tuple[str, str, float], ...] = ()
+    """Launches of the last 10 s (the repetition window): (action name, library key,
+    seconds from the last frame, zero or less), in time order."""
+    pending_events: tuple[Event, ...] = ()
+    """Events resolved in the bout that fall after its last frame, in time order, their
+    :attr:`Event.time` in seconds from the last frame; the fighter is their actor."""
+
+    def to_json(self) -> dict:
+        """The state as plain JSON values (lists for tuples; pending events without their
+        actor, the fighter the state belongs to)."""
+        return {
+            "action": self.action,
+            "library": self.library,
+            "elapsed": self.elapsed,
+            "frames_elapsed": self.frames_elapsed,
+            "remaining": self.remaining,
+            "position": list(self.position),
+            "heading": self.heading,
+            "pending_hit": self.pending_hit,
+            "target": self.target,
+            "forced": None if self.forced is None else list(self.forced),
+            "reacting": self.reacting,
+            "covered": self.covered,
+            "knocked_down": self.knocked_down,
+            "checkpoint": self.checkpoint,
+            "damage_given": self.damage_given,
+            "damage_taken": self.damage_taken,
+            "launches": [list(launch) for launch in self.launches],
+            "pending_events": [{"time": e.time, "kind": e.kind, "target": e.target,
+                                "action": e.action, "damage": e.damage,
+                                "point": list(e.point), "velocity": list(e.velocity),
+                                "attack": e.attack, "effectiveness": e.effectiveness}
+                               for e in self.pending_events],
+        }
+
+    @classmethod
+    def from_json(cls, values: dict, fighter: str) -> EndState:
+        """The state :meth:`to_json` wrote for the fighter at prim path ``fighter``; the
+        fields after :attr:`heading` may be absent (their defaults)."""
+        forced = values.get("forced")
+        pending = values.get("pending_hit")
+        covered = values.get("covered")
+        return cls(
+            action=values["action"],
+            library=values["library"],
+            elapsed=float(values["elapsed"]),
+            frames_elapsed=float(values["frames_elapsed"]),
+            remaining=float(values["remaining"]),
+            position=(float(values["position"][0]), float(values["position"][1])),
+            heading=float(values["heading"]),
+            pending_hit=None if pending is None else float(pending),
+            target=values.get("target") or "",
+            forced=None if not forced else (forced[0], forced[1]),
+            reacting=bool(values.get("reacting", False)),
+            covered=None if covered is None else float(covered),
+            knocked_down=bool(values.get("knocked_down", False)),
+            checkpoint=int(values.get("checkpoint", 0)),
+            damage_given=float(values.get("damage_given", 0.0)),
+            damage_taken=float(values.get("damage_taken", 0.0)),
+            launches=tuple((name, library, float(time))
+                           for name, library, time in values.get("launches", ())),
+            pending_events=tuple(
+                Event(time=float(e["time"]), kind=e["kind"], actor=fighter, target=e["target"],
+                      action=e["action"], damage=float(e["damage"]), point=tuple(e["point"]),
+                      velocity=tuple(e["velocity"]), attack=e.get("attack", ""),
+                      effectiveness=float(e.get("effectiveness", 0.0)))
+                for e in values.get("pending_events", ())),
+        )
+
+
 @dataclass(eq=False)
 class FighterMotion:
     """The solved motion of one fighter: what the output writers and physics consume."""

@@ -70,7 +70,7 @@ class GroupTask:
     """Node budget handed to the planner per decision, None for its default."""
     engaged: bool = True
     """Whether the group was in reach when formed (False: walking in)."""
-    initial_states: dict = field(default_factory=dict)
+    initial_states: dict[str, records.EndState] = field(default_factory=dict)
     """Prim path to the planner's end state of the last window (``stats["end_states"]`` of
     :func:`usdfight.plan.solve_bout`) for members the planner solved there: the action in
     progress, damage, recent launches and knockdowns continue. Empty for fresh starts."""
@@ -106,9 +106,9 @@ class GroupPiece:
     """Per member the planner's summary over the window."""
     stats: dict
     """The planner's search statistics for the group's window."""
-    end_states: dict = field(default_factory=dict)
-    """Per member the planner's state at the window's last frame (plain JSON values), passed
-    on as the next window's ``initial_states``; empty for idle fighters."""
+    end_states: dict[str, records.EndState] = field(default_factory=dict)
+    """Per member the planner's state at the window's last frame, passed on as the next
+    window's ``initial_states``; empty for idle fighters."""
 
 
 def group_seed(shot_seed: int, window_index: int, members: tuple[str, ...]) -> int:
@@ -187,7 +187,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
     events: list[records.Event] = []
     summaries: dict[str, dict] = {}
     stats: dict = {}
-    end_states: dict[str, dict] = {}
+    end_states: dict[str, records.EndState] = {}
     if task.idle:
         fighter = task.fighters[0]
         rot, pos = idle_motion(libraries[fighter.library], fighter.position, fighter.heading,
@@ -257,7 +257,7 @@ def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None
             "events": [dataclasses.asdict(event) for event in piece.events],
             "summaries": piece.summaries,
             "stats": piece.stats,
-            "end_states": piece.end_states,
+            "end_states": {path: state.to_json() for path, state in piece.end_states.items()},
         })
     document = {"pieces": meta_pieces, "extra": extra or {}}
     arrays["meta"] = np.array(json.dumps(document, sort_keys=True, default=_jsonable))
@@ -291,7 +291,8 @@ def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
             events=[_event(event) for event in meta["events"]],
             summaries=meta["summaries"],
             stats=meta["stats"],
-            end_states=meta.get("end_states", {}),
+            end_states={path: records.EndState.from_json(values, path)
+                        for path, values in meta.get("end_states", {}).items()},
         ))
     return pieces, document["extra"]
 

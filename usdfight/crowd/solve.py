@@ -141,7 +141,7 @@ class CrowdState:
     """The groups of the window just completed, None at the shot start."""
     checkpoints: dict[str, int] = dataclasses.field(default_factory=dict)
     """Path checkpoints each fighter has passed so far (the next window starts at the next)."""
-    end_states: dict[str, dict] = dataclasses.field(default_factory=dict)
+    end_states: dict[str, records.EndState] = dataclasses.field(default_factory=dict)
     """The planner's end state of every fighter it solved in the window just completed
     (idle fighters have none): the next window's ``initial_states``."""
 
@@ -158,7 +158,7 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
     """The state at the end of a window from its pieces and the state it started from."""
     library_of = {f.path: libraries[f.library] for f in fighters}
     positions, headings, poses = {}, {}, {}
-    end_states: dict[str, dict] = {}
+    end_states: dict[str, records.EndState] = {}
     checkpoints = dict(before.checkpoints)
     members = []
     idle = []
@@ -278,21 +278,20 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
         if path in state.end_states:
             # where the planner left the fighter (its hips path), so the action in progress
             # continues from the very spot; the offset blend takes up what synthesis differs
-            position = tuple(float(v) for v in state.end_states[path]["position"])
-            heading = float(state.end_states[path]["heading"])
+            position, heading = state.end_states[path].position, state.end_states[path].heading
         return dataclasses.replace(fighter, position=position, heading=heading,
                                    opponents=opponents, path_points=points)
 
-    def continued(members: tuple[str, ...]) -> dict[str, dict]:
+    def continued(members: tuple[str, ...]) -> dict[str, records.EndState]:
         out = {}
         for path in members:
             if path not in state.end_states:
                 continue
-            initial = dict(state.end_states[path])
-            initial["checkpoint"] = 0  # the path points handed on start at the next checkpoint
-            if initial.get("target") and initial["target"] not in members:
+            # the path points handed on start at the next checkpoint
+            initial = dataclasses.replace(state.end_states[path], checkpoint=0)
+            if initial.target and initial.target not in members:
                 # the struck opponent fights in another group now: the blow misses
-                initial["pending_hit"], initial["target"] = None, ""
+                initial = dataclasses.replace(initial, pending_hit=None, target="")
             out[path] = initial
         return out
 

@@ -12,6 +12,7 @@ library clips (:mod:`usdfight.plan.synthesis`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
 import logging
 import math
@@ -37,7 +38,15 @@ from usdfight.plan.state import (
     position_at,
 )
 from usdfight.plan.synthesis import Segment, synthesize
-from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
+from usdfight.records import (
+    BoutResult,
+    EndState,
+    Event,
+    Fighter,
+    FighterMotion,
+    Launch,
+    MotionLibrary,
+)
 from usdfight.rules import MAX_SEARCH_DEPTH as MAX_DEPTH
 from usdfight.rules import check_start_separation, eligibility
 
@@ -122,69 +131,65 @@ def _action_index(table: ActionTable, name: str, library: str, fighter: Fighter)
                    f"{library!r}, which the fighter's libraries lack; solve the window again")
 
 
-def _continued_avatar(table: ActionTable, fighter: Fighter, initial: dict,
+def _continued_avatar(table: ActionTable, fighter: Fighter, initial: EndState,
                       paths: list[str]) -> Avatar:
     """The avatar of a fighter continuing an action in progress (see :func:`solve_bout`).
 
-    The fighter's position and heading are where its hips are now, ``initial["elapsed"]``
+    The fighter's position and heading are where its hips are now, ``initial.elapsed``
     seconds into the action; the launch pose is backed out with the same sampled hips path
     the search reads (:func:`usdfight.plan.state.position_at`), so positions agree.
     """
-    action = _action_index(table, initial["action"], initial["library"], fighter)
-    elapsed = float(initial["elapsed"])
+    action = _action_index(table, initial.action, initial.library, fighter)
+    elapsed = initial.elapsed
     frac = min(max(elapsed / float(table.duration[action]), 0.0), 1.0)
     bx, bz = table.hips_path[action, round(frac * (len(table.hips_path[action]) - 1))]
     heading = fighter.heading - float(table.turn[action]) * frac
     cos, sin = math.cos(heading), math.sin(heading)
     x = fighter.position[0] - (bx * cos + bz * sin)
     z = fighter.position[1] - (-bx * sin + bz * cos)
-    forced = initial.get("forced")
-    pending = initial.get("pending_hit")
-    target = initial.get("target") or ""
-    return Avatar(float(x), float(z), heading, action, -elapsed,
-                  max(float(initial["remaining"]), 0.0),
-                  hit=math.inf if pending is None else float(pending),
-                  target=paths.index(target) if target in paths else -1,
+    forced = initial.forced
+    pending = initial.pending_hit
+    return Avatar(float(x), float(z), heading, action, -elapsed, max(initial.remaining, 0.0),
+                  hit=math.inf if pending is None else pending,
+                  target=paths.index(initial.target) if initial.target in paths else -1,
                   forced=-1 if not forced else _action_index(table, forced[0], forced[1], fighter),
-                  checkpoint=int(initial.get("checkpoint", 0)),
-                  reacting=bool(initial.get("reacting", False)),
-                  covered_until=-math.inf if initial.get("covered") is None
-                  else float(initial["covered"]))
+                  checkpoint=initial.checkpoint, reacting=initial.reacting,
+                  covered_until=-math.inf if initial.covered is None else initial.covered)
 
 
 def _end_state(table: ActionTable, avatar: Avatar, horizon: float, fps: float, paths: list[str],
-               history: list[tuple[float, int]], carried: list[dict], damage: tuple[float, float],
-               reacting_labels=("knockdown",)) -> dict:
-    """Plain (picklable) end state of one fighter at ``horizon`` (see :func:`solve_bout`)."""
+               history: list[tuple[float, int]], carried: tuple[Event, ...],
+               damage: tuple[float, float], reacting_labels=("knockdown",)) -> EndState:
+    """The end state of one fighter at ``horizon`` (see :func:`solve_bout`)."""
     now = min(horizon, avatar.end)
     x, z, heading = position_at(table, avatar, float(now))
     library, _ = table.sources[avatar.action]
     elapsed = now - avatar.start
     forced = None
     if avatar.forced >= 0:
-        forced = [table.actions[avatar.forced].name, table.sources[avatar.forced][0]]
-    return {
-        "action": table.actions[avatar.action].name,
-        "library": library,
-        "elapsed": float(elapsed),
-        "frames_elapsed": float(elapsed * fps),
-        "remaining": float(max(avatar.end - horizon, 0.0)),
-        "position": [float(x), float(z)],
-        "heading": float(heading),
-        "pending_hit": None if avatar.hit == math.inf else float(avatar.hit - horizon),
-        "target": paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
-        "forced": forced,
-        "reacting": bool(avatar.reacting),
-        "covered": None if avatar.covered_until <= horizon else float(avatar.covered_until
-                                                                      - horizon),
-        "knocked_down": table.actions[avatar.action].label in reacting_labels,
-        "checkpoint": int(avatar.checkpoint),
-        "damage_given": float(damage[0]),
-        "damage_taken": float(damage[1]),
-        "launches": [[table.actions[a].name, table.sources[a][0], float(t - horizon)]
-                     for t, a in history if t > horizon - REPETITION_WINDOW],
-        "pending_events": carried,
-    }
+        forced = (table.actions[avatar.forced].name, table.sources[avatar.forced][0])
+    return EndState(
+        action=table.actions[avatar.action].name,
+        library=library,
+        elapsed=float(elapsed),
+        frames_elapsed=float(elapsed * fps),
+        remaining=float(max(avatar.end - horizon, 0.0)),
+        position=(float(x), float(z)),
+        heading=float(heading),
+        pending_hit=None if avatar.hit == math.inf else float(avatar.hit - horizon),
+        target=paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
+        forced=forced,
+        reacting=bool(avatar.reacting),
+        covered=None if avatar.covered_until <= horizon else float(avatar.covered_until
+                                                                  - horizon),
+        knocked_down=table.actions[avatar.action].label in reacting_labels,
+        checkpoint=int(avatar.checkpoint),
+        damage_given=float(damage[0]),
+        damage_taken=float(damage[1]),
+        launches=tuple((table.actions[a].name, table.sources[a][0], float(t - horizon))
+                       for t, a in history if t > horizon - REPETITION_WINDOW),
+        pending_events=carried,
+    )
 
 
 def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
@@ -265,7 +270,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                fps: float, seed: int, budget_nodes: int | None = None,
                beam: int | None = DEFAULT_BEAM,
                decision_log: list | None = None, progress=None,
-               initial_states: dict[str, dict] | None = None,
+               initial_states: dict[str, EndState] | None = None,
                search_frames: int | None = None, outcome_seed: int | None = None,
                time_offset: float = 0.0, cache: PlannerCache | None = None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
@@ -282,19 +287,12 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     benchmark can replay the very same decisions. ``progress`` (a callable taking the
     number of frames planned so far) is called after every decision instant.
 
-    Windows (a crowd solve): ``stats["end_states"]`` maps every fighter's path to its state
-    at the last frame, in plain picklable values: the action in progress (``action`` name,
-    ``library`` key, ``elapsed`` seconds and ``frames_elapsed``, ``remaining`` seconds, cut
-    short when a hit interrupts it), its hips ``position`` (x, z) and ``heading`` there, a
-    still unresolved impact (``pending_hit`` seconds from the last frame, ``target`` path),
-    the ``forced`` next action ([name, library] of a reaction or get-up, or None),
-    ``reacting`` and ``knocked_down`` flags, how long it still ``covered`` up after a hit
-    reaction (seconds from the last frame, or None), the path ``checkpoint`` index, ``damage_given``
-    and ``damage_taken`` so far (this bout plus any initial state), the ``launches`` of the
-    last 10 s ([name, library, seconds from the last frame], negative) and the
-    ``pending_events`` resolved in this bout but falling after its last frame. Passing that
-    dict as ``initial_states`` of the next window (which starts ON that last frame, with each
-    fighter's ``position`` and ``heading`` set to the state's, or to where the crowd moved
+    Windows (a crowd solve): ``stats["end_states"]`` maps every fighter's path to its
+    :class:`~usdfight.records.EndState` at the last frame (the action in progress and how
+    far it got, where the hips are, a still unresolved impact, a forced next action, damage
+    so far, the launches of the last 10 s, the events resolved after the last frame). Passing
+    that dict as ``initial_states`` of the next window (which starts ON that last frame, with
+    each fighter's ``position`` and ``heading`` set to the state's, or to where the crowd moved
     it) continues every action where it was, counts the recent launches against repetition,
     and emits the pending events. ``search_frames`` (default ``frame_count``) is how long the
     search believes the bout lasts: a window that is not the shot's last passes the frames
@@ -335,19 +333,14 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         initial = initial_states.get(fighter.path)
         if initial is None:
             continue
-        for name, library, time in initial.get("launches", ()):
+        for name, library, time in initial.launches:
             history[i].append((float(time), _action_index(tables[i], name, library, fighter)))
         me = avatars[i]
         library, source_index = tables[i].sources[me.action]
         segments[i].append([Segment(me.start, library, source_index, me.x, me.z, me.heading),
                             me.end])
-        carried_events.extend(Event(time=round(float(e["time"]), 9), kind=e["kind"],
-                                    actor=fighter.path, target=e["target"], action=e["action"],
-                                    damage=float(e["damage"]), point=tuple(e["point"]),
-                                    velocity=tuple(e["velocity"]),
-                                    attack=e.get("attack", ""),
-                                    effectiveness=float(e.get("effectiveness", 0.0)))
-                              for e in initial.get("pending_events", ()))
+        carried_events.extend(dataclasses.replace(e, time=round(e.time, 9))
+                              for e in initial.pending_events)
     raw_events: list[tuple] = []
     launches: list[list[Launch]] = [[] for _ in fighters]
     totals = Stats()
@@ -441,14 +434,11 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     }
     end_states = {}
     for i, motion in enumerate(motions):
-        initial = initial_states.get(paths[i], {})
-        damage = (float(initial.get("damage_given", 0.0)) + motion.summary["damage_given"],
-                  float(initial.get("damage_taken", 0.0)) + motion.summary["damage_taken"])
-        carried = [{"time": e.time - horizon, "kind": e.kind, "target": e.target,
-                    "action": e.action, "damage": e.damage, "point": list(e.point),
-                    "velocity": list(e.velocity), "attack": e.attack,
-                    "effectiveness": e.effectiveness}
-                   for e in later if e.actor == paths[i]]
+        initial = initial_states.get(paths[i])
+        damage = ((initial.damage_given if initial else 0.0) + motion.summary["damage_given"],
+                  (initial.damage_taken if initial else 0.0) + motion.summary["damage_taken"])
+        carried = tuple(dataclasses.replace(e, time=e.time - horizon)
+                        for e in later if e.actor == paths[i])
         end_states[paths[i]] = _end_state(tables[i], state.avatars[i], horizon, fps, paths,
                                           history[i], carried, damage)
     stats["end_states"] = end_states

@@ -127,7 +127,7 @@ def write_result(out_path: str | os.PathLike, shot_path: str | os.PathLike, setu
             "seed": int(provenance.get("seed", setup.seed)),
             "shot": _relative(Path(shot_path), out_dir),
             "summary": summaries,
-            "stats": _deterministic(result.stats),
+            "stats": _deterministic(_stats_values(result.stats)),
         }
     })
     written.append(_export(solve, out_dir / "solve.usda"))
@@ -273,6 +273,14 @@ def _hsv_to_rgb(hue: float, saturation: float, value: float) -> tuple[float, flo
     t = value * (1.0 - saturation * (1.0 - fraction))
     return [(value, t, p), (q, value, p), (p, value, t), (p, q, value), (t, p, value),
             (value, p, q)][sector]
+
+
+def _stats_values(stats: dict) -> dict:
+    """The statistics as plain values: the planner's end states in their JSON form."""
+    if "end_states" not in stats:
+        return stats
+    return {**stats, "end_states": {path: state.to_json()
+                                    for path, state in stats["end_states"].items()}}
 
 
 def _deterministic(stats: dict) -> dict:
