@@ -107,7 +107,7 @@ def bouts(libraries, starts: int, depth_a: int, depth_b: int, beam: int | None =
         fighters = start(k, GENERAL, GENERAL, depth_a, depth_b, library_a="tired")
         result = solve_bout(fighters, libraries, FRAMES, FPS, seed=k, beam=beam, cache=cache)
         left, right = sorted(result.motions, key=lambda m: m.lpos[0, 0, 0])
-        a, b = left.summary["damage_given"], right.summary["damage_given"]
+        a, b = left.summary.damage_given, right.summary.damage_given
         wins += a > b
         losses += a < b
         given += a

@@ -8,6 +8,7 @@ stay fast; tests/test_crowd_shot.py runs the real planner.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -20,7 +21,7 @@ import pytest
 
 from usdfight import records
 from usdfight.crowd.pieces import load_pieces
-from usdfight.crowd.solve import CrowdSettings, solve_crowd
+from usdfight.crowd.solve import CrowdSettings, merge_summaries, solve_crowd
 from usdfight.motion.rotations import quat_from_yaw, wrap_angle
 from usdfight.motion.skeleton import Clip, Skeleton
 
@@ -96,9 +97,8 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
         library = libraries[fighter.library]
         motions.append(records.FighterMotion(
             fighter.path, library.skeleton, library.joints, lrot[i], lpos[i], fighter.team,
-            launches[i], {"launches": len(launches[i]),
-                          "damage": {"given": sum(e.damage for e in events
-                                                  if e.actor == fighter.path)}}))
+            launches[i], walk_in_summary(len(launches[i]), sum(
+                e.damage for e in events if e.actor == fighter.path))))
     events.sort(key=lambda e: (e.time, e.actor))
     end_states = {}
     for i, fighter in enumerate(fighters):
@@ -111,6 +111,16 @@ def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=Non
                 e.damage for e in events if e.actor == fighter.path))
     return records.BoutResult(motions, events, fps, {"decisions": frame_count,
                                                      "end_states": end_states})
+
+
+def walk_in_summary(jabs: int, damage: float) -> records.FighterSummary:
+    """The summary of a walk-in window: ``jabs`` attacks thrown, ``damage`` given."""
+    return records.FighterSummary(
+        actions_by_kind={"attack": jabs}, short_range_attacks=jabs, long_range_attacks=0,
+        attacks_thrown=jabs, attacks_landed=0, attacks_blocked=0, attacks_dodged=0,
+        attacks_missed=0, blocks_made=0, dodges_made=0, defenses_made=0, knockdowns=0,
+        damage_given=damage, damage_taken=0.0, median_distance_m=1.0, checkpoints_passed=0,
+        caught_at=None)
 
 
 def brawl(count: int = 8, spacing: float = 3.0) -> list[records.Fighter]:
@@ -142,6 +152,19 @@ def _same(a: records.BoutResult, b: records.BoutResult) -> None:
         assert x.lrot.tobytes() == y.lrot.tobytes() and x.lpos.tobytes() == y.lpos.tobytes()
         assert x.launches == y.launches and x.summary == y.summary
     assert a.events == b.events and a.stats == b.stats
+
+
+def test_summaries_add_up_over_windows_and_idle_windows_add_nothing():
+    first = walk_in_summary(2, 1.5)
+    second = dataclasses.replace(walk_in_summary(3, 2.0), actions_by_kind={"attack": 3,
+                                                                           "defense": 1},
+                                 median_distance_m=2.0, caught_at=2.5)
+    merged = merge_summaries([None, first, None, second])
+    assert merged.attacks_thrown == 5 and merged.damage_given == 3.5
+    assert merged.actions_by_kind == {"attack": 5, "defense": 1}
+    assert merged.caught_at == 2.5
+    assert merged.median_distance_m == first.median_distance_m  # the caller recomputes it
+    assert merge_summaries([None, None]) is None
 
 
 def test_a_crowd_solve_covers_the_shot_and_joins_windows_without_jumps():

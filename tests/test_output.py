@@ -11,7 +11,15 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 from usdfight.analysis.joints import detect_joints
 from usdfight.motion.rotations import quat_apply, quat_from_euler, quat_from_yaw, quat_mul
 from usdfight.motion.skeleton import fk
-from usdfight.records import BoutResult, Event, FighterMotion, FighterRig, Launch, ShotSetup
+from usdfight.records import (
+    BoutResult,
+    Event,
+    FighterMotion,
+    FighterRig,
+    FighterSummary,
+    Launch,
+    ShotSetup,
+)
 from usdfight.synth.body import sample_skeleton
 from usdfight.usd.output import provenance_command, write_result
 from usdfight.usd.skel import up_axis_rotation
@@ -38,8 +46,13 @@ def swinging_motion(fighter: str, frames: int, fps: float) -> FighterMotion:
                            z + step * np.cos(heading)], axis=-1)
     return FighterMotion(fighter, skeleton, detect_joints(skeleton), lrot, lpos, team=fighter,
                          launches=[Launch(0, "a0001", "/Libraries/energetic")],
-                         summary={"launched": {"attack": 1, "defense": 0}, "damageGiven": 1.25,
-                                  "distanceKept": [0.9, 1.1]})
+                         summary=FighterSummary(
+                             actions_by_kind={"attack": 1, "transition": 2},
+                             short_range_attacks=1, long_range_attacks=0, attacks_thrown=1,
+                             attacks_landed=1, attacks_blocked=0, attacks_dodged=0,
+                             attacks_missed=0, blocks_made=0, dodges_made=0, defenses_made=0,
+                             knockdowns=0, damage_given=1.25, damage_taken=0.0,
+                             median_distance_m=0.9, checkpoints_passed=0, caught_at=None))
 
 
 def author_shot(path, up_axis: str, metres_per_unit: float, fps: float, start: float,
@@ -154,7 +167,8 @@ def test_output_files_follow_the_design_layout(tmp_path):
     assert list(data["command"]) == ["solve", "shot.usda", "--seed", "7"]
     assert data["seed"] == 7 and data["inputHash"] == "abc"
     assert "cpu_seconds" not in data["stats"] and data["stats"]["decisions"] == 4
-    assert data["summary"]["/Shot/Red"]["launched"]["attack"] == 1
+    assert data["summary"]["/Shot/Red"]["actions_by_kind"]["attack"] == 1
+    assert data["summary"]["/Shot/Red"]["damage_given"] == 1.25
     red = Sdf.Layer.FindOrOpen(str(out.parent / "fighter_Shot_Red.usdc"))
     assert red.GetPrimAtPath("/Shot").specifier == Sdf.SpecifierOver
     assert red.GetPrimAtPath("/Shot/Red").specifier == Sdf.SpecifierOver

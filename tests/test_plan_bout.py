@@ -14,7 +14,7 @@ from usdfight.motion.skeleton import fk
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import select
 from usdfight.plan.synthesis import plant_support_feet
-from usdfight.records import EndState, Event
+from usdfight.records import EndState, Event, FighterSummary
 
 
 @pytest.fixture(scope="module")
@@ -57,11 +57,11 @@ def test_the_root_is_carried_without_jumps_across_action_boundaries(bout):
 def test_summary_counts_match_the_events(bout):
     a, b = bout.motions
     hits_by_a = [e for e in bout.events if e.kind == "hit" and e.actor == a.fighter]
-    assert a.summary["attacks_landed"] == len(hits_by_a)
-    assert a.summary["damage_given"] == pytest.approx(sum(e.damage for e in hits_by_a))
-    assert a.summary["damage_given"] == pytest.approx(b.summary["damage_taken"])
-    assert sum(a.summary["actions_by_kind"].values()) == len(a.launches)
-    assert 0.3 < a.summary["median_distance_m"] < 3.0
+    assert a.summary.attacks_landed == len(hits_by_a)
+    assert a.summary.damage_given == pytest.approx(sum(e.damage for e in hits_by_a))
+    assert a.summary.damage_given == pytest.approx(b.summary.damage_taken)
+    assert sum(a.summary.actions_by_kind.values()) == len(a.launches)
+    assert 0.3 < a.summary.median_distance_m < 3.0
 
 
 def test_same_inputs_and_seed_give_identical_arrays(libraries):
@@ -169,6 +169,16 @@ def _continue(first, fighters):
     states = first.stats["end_states"]
     return [dataclasses.replace(f, position=states[f.path].position,
                                 heading=states[f.path].heading) for f in fighters], states
+
+
+def test_the_summary_dict_has_the_keys_solve_json_prints(bout):
+    summary = bout.motions[0].summary
+    assert list(summary.as_dict()) == [
+        "actions_by_kind", "short_range_attacks", "long_range_attacks", "attacks_thrown",
+        "attacks_landed", "attacks_blocked", "attacks_dodged", "attacks_missed", "blocks_made",
+        "dodges_made", "defenses_made", "knockdowns", "damage_given", "damage_taken",
+        "median_distance_m", "checkpoints_passed", "caught_at"]
+    assert FighterSummary.from_dict(json.loads(json.dumps(summary.as_dict()))) == summary
 
 
 def test_end_states_come_back_from_their_json_form_unchanged(libraries):

@@ -59,9 +59,9 @@ def test_cmu_fighters_engage(libraries, second):
                 _fighter("/Shot/B", second, 0.5, -math.pi / 2)]
     result = solve_bout(fighters, libraries, int(SECONDS * FPS) + 1, FPS, seed=1)
     summaries = [m.summary for m in result.motions]
-    distance = summaries[0]["median_distance_m"]
-    reached = sum(s["attacks_landed"] + s["attacks_blocked"] + s["attacks_dodged"]
+    distance = summaries[0].median_distance_m
+    reached = sum(s.attacks_landed + s.attacks_blocked + s.attacks_dodged
                   for s in summaries)
     assert distance < 1.1, f"median distance {distance:.2f} m"
     assert reached > 0
-    assert all(s["actions_by_kind"].get("attack", 0) > 0 for s in summaries)
+    assert all(s.actions_by_kind.get("attack", 0) > 0 for s in summaries)

@@ -96,7 +96,7 @@ def share(flags) -> float:
 def test_deeper_search_beats_shallower_over_twenty_bouts(libraries, cache):
     runs = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 4, 2))
     for variant, results in runs.items():
-        wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
+        wins = [a.damage_given > b.damage_given for a, b, _ in results]
         assert share(wins) >= 0.8, (variant, wins)
     pruned = [r.stats["share_pruned"] for results in runs.values() for _, _, r in results]
     assert np.mean(pruned) >= 0.4
@@ -105,7 +105,7 @@ def test_deeper_search_beats_shallower_over_twenty_bouts(libraries, cache):
 def test_tired_fighter_loses_at_equal_depth(libraries, cache):
     equal = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
     for variant, results in equal.items():
-        losses = [a["damage_given"] < b["damage_given"] for a, b, _ in results]
+        losses = [a.damage_given < b.damage_given for a, b, _ in results]
         assert share(losses) > 0.5, (variant, losses)
 
 
@@ -119,7 +119,7 @@ def test_tired_fighter_loses_at_equal_depth(libraries, cache):
 def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries, cache):
     deeper = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
-        wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
+        wins = [a.damage_given > b.damage_given for a, b, _ in results]
         assert share(wins) >= 0.6, (variant, wins)
 
 
@@ -127,13 +127,13 @@ def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxer
     inside = bouts(libraries, cache, lambda k: start(k, INFIGHTER, INFIGHTER, 2, 2))
     outside = bouts(libraries, cache, lambda k: start(k, OUTBOXER, OUTBOXER, 2, 2))
     for variant in inside:
-        near = np.median([a["median_distance_m"] for a, _, _ in inside[variant]])
-        far = np.median([a["median_distance_m"] for a, _, _ in outside[variant]])
+        near = np.median([a.median_distance_m for a, _, _ in inside[variant]])
+        far = np.median([a.median_distance_m for a, _, _ in outside[variant]])
         assert near < far, (variant, near, far)
 
         def short_share(results):
-            short = sum(s["short_range_attacks"] for a, b, _ in results for s in (a, b))
-            long_ = sum(s["long_range_attacks"] for a, b, _ in results for s in (a, b))
+            short = sum(s.short_range_attacks for a, b, _ in results for s in (a, b))
+            long_ = sum(s.long_range_attacks for a, b, _ in results for s in (a, b))
             return short / max(short + long_, 1)
 
         assert short_share(inside[variant]) > short_share(outside[variant])
@@ -150,14 +150,14 @@ def test_path_followers_pass_the_checkpoints_in_order(libraries, cache):
     for variant, results in runs.items():
         # Checkpoints are taken strictly in order (the next one only after the current), so
         # the count passed is how far along the path each follower got.
-        least = [min(a["checkpoints_passed"], b["checkpoints_passed"]) for a, b, _ in results]
-        most = [max(a["checkpoints_passed"], b["checkpoints_passed"]) for a, b, _ in results]
+        least = [min(a.checkpoints_passed, b.checkpoints_passed) for a, b, _ in results]
+        most = [max(a.checkpoints_passed, b.checkpoints_passed) for a, b, _ in results]
         assert np.mean([p >= 1 for p in least]) >= 0.8, (variant, least)
         assert np.mean(most) >= 1.5, (variant, most)
 
 
 def _catch_times(runs):
-    return {variant: [r.motions[0].summary["caught_at"] if r.motions[0].summary["caught_at"]
+    return {variant: [r.motions[0].summary.caught_at if r.motions[0].summary.caught_at
                       is not None else next((e.time for e in r.events if e.kind == "caught"),
                                             SECONDS)
                       for _, _, r in results] for variant, results in runs.items()}

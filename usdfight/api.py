@@ -547,5 +547,5 @@ def _refuse_overwriting_inputs(out: Path, setup: records.ShotSetup, suffix: str)
 def _summary(out: Path, setup: records.ShotSetup, result: records.BoutResult) -> dict:
     """What ``--json`` prints for a solved shot."""
     return {"output": str(out), "seed": setup.seed, "frames": [setup.start, setup.end],
-            "fighters": {m.fighter: m.summary for m in result.motions},
+            "fighters": {m.fighter: m.summary_dict() for m in result.motions},
             "events": len(result.events)}

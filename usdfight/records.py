@@ -10,7 +10,7 @@ performer's left, y up, z forward (the facing direction, horizontal).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -287,6 +287,67 @@ class Launch:
 
 
 @dataclass(frozen=True)
+class FighterSummary:
+    """One fighter's figures over a solve: what ``usdfight solve --json`` prints per fighter
+    and ``solve.usda`` records (:meth:`as_dict`).
+
+    Strikes are counted from the events: a ``block`` or ``dodge`` event's actor is the
+    defender, so the attacker's :attr:`attacks_blocked` and the defender's
+    :attr:`blocks_made` count the same event. Damage is in the events' unit (impact speed,
+    metres per second, scaled by counters).
+    """
+
+    actions_by_kind: dict[str, int]
+    """Actions launched per kind (:data:`ACTION_KINDS`), chosen and forced, sorted by kind."""
+    short_range_attacks: int
+    """Attacks launched whose range is ``short``."""
+    long_range_attacks: int
+    """Attacks launched whose range is ``long``."""
+    attacks_thrown: int
+    """Attacks launched."""
+    attacks_landed: int
+    """The fighter's strikes that were hits."""
+    attacks_blocked: int
+    """The fighter's strikes an opponent blocked (by a defense, its guard or covering up)."""
+    attacks_dodged: int
+    """The fighter's strikes an opponent dodged."""
+    attacks_missed: int
+    """The fighter's strikes that reached nothing."""
+    blocks_made: int
+    """Strikes the fighter blocked."""
+    dodges_made: int
+    """Strikes the fighter dodged."""
+    defenses_made: int
+    """Defenses launched."""
+    knockdowns: int
+    """Knockdowns the fighter's hits caused."""
+    damage_given: float
+    """Damage of the fighter's hits plus what went through the guard of its blocked strikes
+    (as the objective counts it)."""
+    damage_taken: float
+    """Damage of the hits it took plus what went through its own blocks."""
+    median_distance_m: float
+    """Median over the frames of the floor distance from its hips to the nearest
+    opponent's, metres."""
+    checkpoints_passed: int
+    """Path checkpoints passed."""
+    caught_at: float | None
+    """Seconds from the start of the solve at which a chase it took part in ended with the
+    catch, None when none did."""
+
+    def as_dict(self) -> dict:
+        """The figures as a plain dict, one key per field in field order (the ``--json`` form)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values["actions_by_kind"] = dict(self.actions_by_kind)
+        return values
+
+    @classmethod
+    def from_dict(cls, values: dict) -> FighterSummary:
+        """The summary :meth:`as_dict` gave (crowd work files store it as JSON)."""
+        return cls(**{f.name: values[f.name] for f in fields(cls)})
+
+
+@dataclass(frozen=True)
 class EndState:
     """Where the planner left one fighter at the last frame of a bout, to continue from there.
 
@@ -424,8 +485,13 @@ class FighterMotion:
     """The fighter's team."""
     launches: list[Launch] = field(default_factory=list)
     """Every action launched, in time order."""
-    summary: dict = field(default_factory=dict)
-    """Per-fighter figures (actions by kind, landed, blocked, dodged, damage, distance)."""
+    summary: FighterSummary | None = None
+    """The planner's figures for the fighter; None for motion the planner did not make (a
+    crowd fighter with no one to fight for the whole shot)."""
+
+    def summary_dict(self) -> dict:
+        """:meth:`FighterSummary.as_dict` of :attr:`summary`, ``{}`` without one."""
+        return {} if self.summary is None else self.summary.as_dict()
 
 
 @dataclass(eq=False)

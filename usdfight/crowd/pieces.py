@@ -102,8 +102,8 @@ class GroupPiece:
     """Per member the launches the window owns, shot frame indices."""
     events: list[records.Event]
     """Events the window owns, shot seconds."""
-    summaries: dict[str, dict]
-    """Per member the planner's summary over the window."""
+    summaries: dict[str, records.FighterSummary | None]
+    """Per member the planner's summary over the window (None for an idle fighter)."""
     stats: dict
     """The planner's search statistics for the group's window."""
     end_states: dict[str, records.EndState] = field(default_factory=dict)
@@ -185,7 +185,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
     lpos: dict[str, np.ndarray] = {}
     launches: dict[str, list[records.Launch]] = {}
     events: list[records.Event] = []
-    summaries: dict[str, dict] = {}
+    summaries: dict[str, records.FighterSummary | None] = {}
     stats: dict = {}
     end_states: dict[str, records.EndState] = {}
     if task.idle:
@@ -194,7 +194,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                                count, task.blend_frames)
         lrot[fighter.path], lpos[fighter.path] = rot, pos
         launches[fighter.path] = []
-        summaries[fighter.path] = {}
+        summaries[fighter.path] = None
     else:
         if solver is None:
             from usdfight.plan import solve_bout as solver
@@ -210,7 +210,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                 dataclasses.replace(launch, frame=launch.frame + window.start)
                 for launch in motion.launches
                 if _owns_frame(window, launch.frame + window.start)]
-            summaries[motion.fighter] = dict(motion.summary)
+            summaries[motion.fighter] = motion.summary
         offset_s = window.start / task.fps
         for event in result.events:
             frame = window.start + round(event.time * task.fps)
@@ -255,7 +255,8 @@ def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None
             "launches": {member: [dataclasses.asdict(launch) for launch in piece.launches[member]]
                          for member in piece.members},
             "events": [dataclasses.asdict(event) for event in piece.events],
-            "summaries": piece.summaries,
+            "summaries": {path: {} if summary is None else summary.as_dict()
+                          for path, summary in piece.summaries.items()},
             "stats": piece.stats,
             "end_states": {path: state.to_json() for path, state in piece.end_states.items()},
         })
@@ -289,7 +290,8 @@ def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
             launches={member: [records.Launch(**launch) for launch in meta["launches"][member]]
                       for member in members},
             events=[_event(event) for event in meta["events"]],
-            summaries=meta["summaries"],
+            summaries={path: records.FighterSummary.from_dict(values) if values else None
+                       for path, values in meta["summaries"].items()},
             stats=meta["stats"],
             end_states={path: records.EndState.from_json(values, path)
                         for path, values in meta.get("end_states", {}).items()},

@@ -169,8 +169,9 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
             positions[path], headings[path] = floor_state(rot, pos, library.takes[0].skeleton,
                                                           library.joints)
             poses[path] = (rot, pos)
-            passed = piece.summaries.get(path, {}).get("checkpoints_passed", 0)
-            checkpoints[path] = checkpoints.get(path, 0) + int(passed or 0)
+            summary = piece.summaries.get(path)
+            passed = summary.checkpoints_passed if summary is not None else 0
+            checkpoints[path] = checkpoints.get(path, 0) + passed
             if path in piece.end_states:
                 end_states[path] = piece.end_states[path]
         if piece.idle:
@@ -481,33 +482,28 @@ def _merge_numbers(into: dict, more: dict) -> None:
             into.setdefault(key, value)
 
 
-def merge_summaries(per_window: list[dict]) -> dict:
-    """One fighter's summary over the shot from its per-window planner summaries.
+def merge_summaries(per_window: list[records.FighterSummary | None]
+                    ) -> records.FighterSummary | None:
+    """One fighter's summary over the shot from its per-window planner summaries (None for
+    the windows it idled in; None when it idled in all).
 
-    Counts and damage add up (``actions_by_kind`` key by key); ``caught_at`` is the first
-    catch; ``median_distance_m`` is recomputed over the whole shot by the caller (a median
-    does not add); any other number adds and any other value keeps its first.
+    Counts and damage add up (``actions_by_kind`` kind by kind); ``caught_at`` is the first
+    catch; ``median_distance_m`` is the first window's, for the caller to recompute over the
+    whole shot (a median does not add).
     """
-    out: dict = {}
-    for summary in per_window:
-        for key in sorted(summary):
-            value = summary[key]
-            if key == "caught_at":
-                if value is not None and out.get(key) is None:
-                    out[key] = value
-                else:
-                    out.setdefault(key, None)
-            elif key == "median_distance_m":
-                out.setdefault(key, value)
-            elif isinstance(value, dict):
-                _merge_numbers(out.setdefault(key, {}), value)
-                out[key] = dict(sorted(out[key].items()))
-            elif isinstance(value, (int, float)) and not isinstance(value, bool) \
-                    and isinstance(out.get(key, 0), (int, float)):
-                out[key] = out.get(key, 0) + value
-            else:
-                out.setdefault(key, value)
-    return out
+    solved = [summary for summary in per_window if summary is not None]
+    if not solved:
+        return None
+    kinds: dict[str, int] = {}
+    for summary in solved:
+        for kind, count in summary.actions_by_kind.items():
+            kinds[kind] = kinds.get(kind, 0) + count
+    special = ("actions_by_kind", "median_distance_m", "caught_at")
+    added = {field.name: sum(getattr(summary, field.name) for summary in solved)
+             for field in dataclasses.fields(records.FighterSummary) if field.name not in special}
+    return records.FighterSummary(
+        actions_by_kind=dict(sorted(kinds.items())), median_distance_m=solved[0].median_distance_m,
+        caught_at=next((s.caught_at for s in solved if s.caught_at is not None), None), **added)
 
 
 def nearest_opponent_distances(motions: list[records.FighterMotion],
@@ -534,7 +530,8 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
     rot_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     pos_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     launches: dict[str, list[records.Launch]] = {f.path: [] for f in fighters}
-    window_summaries: dict[str, list[dict]] = {f.path: [] for f in fighters}
+    window_summaries: dict[str, list[records.FighterSummary | None]] = {f.path: []
+                                                                        for f in fighters}
     events: list[records.Event] = []
     stats: dict = {}
     for w, pieces in enumerate(window_pieces):
@@ -544,7 +541,7 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
                 rot_parts[path].append(piece.lrot[path][first:])
                 pos_parts[path].append(piece.lpos[path][first:])
                 launches[path].extend(piece.launches[path])
-                window_summaries[path].append(piece.summaries.get(path, {}))
+                window_summaries[path].append(piece.summaries.get(path))
             events.extend(piece.events)
             _merge_numbers(stats, piece.stats)
     motions = []
@@ -561,9 +558,11 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
             launches=sorted(launches[fighter.path], key=lambda l: (l.frame, l.action)),
             summary=merge_summaries(window_summaries[fighter.path])))
     events.sort(key=lambda e: (e.time, e.actor, e.kind, e.target, e.action))
-    for motion, distance in zip(motions, nearest_opponent_distances(motions, fighters)):
-        if "median_distance_m" in motion.summary:
-            motion.summary["median_distance_m"] = float(np.median(distance))
+    distances = nearest_opponent_distances(motions, fighters)
+    motions = [motion if motion.summary is None else dataclasses.replace(
+        motion, summary=dataclasses.replace(motion.summary,
+                                            median_distance_m=float(np.median(distance))))
+        for motion, distance in zip(motions, distances)]
     stats["crowd"] = crowd_figures(window_pieces, fighters, motions, settings, windows)
     # like solve_bout: where the planner left every fighter it solved in the last window
     stats["end_states"] = {path: piece.end_states[path] for piece in window_pieces[-1]

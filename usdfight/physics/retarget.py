@@ -119,4 +119,4 @@ def positions_to_motion(motion: FighterMotion, simulated: np.ndarray,
             grot[:, j] = local if parent_rot is None else quat_mul(parent_rot, local)
         lrot[:, j] = local
     return FighterMotion(motion.fighter, skeleton, motion.joints, lrot, lpos, motion.team,
-                         list(motion.launches), dict(motion.summary))
+                         list(motion.launches), motion.summary)

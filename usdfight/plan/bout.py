@@ -44,6 +44,7 @@ from usdfight.records import (
     Event,
     Fighter,
     FighterMotion,
+    FighterSummary,
     Launch,
     MotionLibrary,
 )
@@ -416,7 +417,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         motions.append(FighterMotion(fighter=fighter.path, skeleton=library.takes[0].skeleton,
                                      joints=library.joints, lrot=lrot, lpos=lpos,
                                      team=fighter.team, launches=launches[i]))
-    _summaries(motions, events, tables, fighters, ctx, state, fps)
+    motions = [dataclasses.replace(motion, summary=summary)
+               for motion, summary in zip(motions, _summaries(motions, events, tables, ctx, state))]
     stats = {
         "decisions": decisions,
         "nodes": totals.nodes,
@@ -435,8 +437,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     end_states = {}
     for i, motion in enumerate(motions):
         initial = initial_states.get(paths[i])
-        damage = ((initial.damage_given if initial else 0.0) + motion.summary["damage_given"],
-                  (initial.damage_taken if initial else 0.0) + motion.summary["damage_taken"])
+        damage = ((initial.damage_given if initial else 0.0) + motion.summary.damage_given,
+                  (initial.damage_taken if initial else 0.0) + motion.summary.damage_taken)
         carried = tuple(dataclasses.replace(e, time=e.time - horizon)
                         for e in later if e.actor == paths[i])
         end_states[paths[i]] = _end_state(tables[i], state.avatars[i], horizon, fps, paths,
@@ -467,12 +469,13 @@ def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:
 
 
 def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[ActionTable],
-               fighters: list[Fighter], ctx: Context, state: State, fps: float) -> None:
-    """Fill each motion's summary: launches by kind, hits, damage, distance kept."""
+               ctx: Context, state: State) -> list[FighterSummary]:
+    """Each motion's summary: launches by kind, hits, damage, distance kept."""
     hips = []
     for motion in motions:
         _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
         hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
+    summaries = []
     for i, motion in enumerate(motions):
         path = motion.fighter
         by_kind = Tally()
@@ -489,26 +492,27 @@ def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[A
         mine = [e for e in events if e.actor == path]
         against = [e for e in events if e.target == path]
         caught = [e for e in events if e.kind == "caught"]
-        motion.summary = {
-            "actions_by_kind": dict(sorted(by_kind.items())),
-            "short_range_attacks": int(short_range),
-            "long_range_attacks": int(long_range),
-            "attacks_thrown": int(by_kind["attack"]),
-            "attacks_landed": sum(e.kind == "hit" for e in mine),
-            "attacks_blocked": sum(e.kind == "block" for e in against),
-            "attacks_dodged": sum(e.kind == "dodge" for e in against),
-            "attacks_missed": sum(e.kind == "miss" for e in mine),
-            "blocks_made": sum(e.kind == "block" for e in mine),
-            "dodges_made": sum(e.kind == "dodge" for e in mine),
-            "defenses_made": int(by_kind["defense"]),
-            "knockdowns": sum(e.kind == "knockdown" for e in mine),
+        summaries.append(FighterSummary(
+            actions_by_kind=dict(sorted(by_kind.items())),
+            short_range_attacks=int(short_range),
+            long_range_attacks=int(long_range),
+            attacks_thrown=int(by_kind["attack"]),
+            attacks_landed=sum(e.kind == "hit" for e in mine),
+            attacks_blocked=sum(e.kind == "block" for e in against),
+            attacks_dodged=sum(e.kind == "dodge" for e in against),
+            attacks_missed=sum(e.kind == "miss" for e in mine),
+            blocks_made=sum(e.kind == "block" for e in mine),
+            dodges_made=sum(e.kind == "dodge" for e in mine),
+            defenses_made=int(by_kind["defense"]),
+            knockdowns=sum(e.kind == "knockdown" for e in mine),
             # A blocked strike's damage that goes through the guard counts, as in the objective.
-            "damage_given": float(sum(e.damage for e in mine if e.kind == "hit")
-                                  + sum(e.damage for e in against if e.kind == "block")),
-            "damage_taken": float(sum(e.damage for e in against if e.kind == "hit")
-                                  + sum(e.damage for e in mine if e.kind == "block")),
-            "median_distance_m": float(np.median(distances)),
-            "checkpoints_passed": int(state.avatars[i].checkpoint),
-            "caught_at": float(caught[0].time) if caught and (
+            damage_given=float(sum(e.damage for e in mine if e.kind == "hit")
+                               + sum(e.damage for e in against if e.kind == "block")),
+            damage_taken=float(sum(e.damage for e in against if e.kind == "hit")
+                               + sum(e.damage for e in mine if e.kind == "block")),
+            median_distance_m=float(np.median(distances)),
+            checkpoints_passed=int(state.avatars[i].checkpoint),
+            caught_at=float(caught[0].time) if caught and (
                 caught[0].actor == path or caught[0].target == path) else None,
-        }
+        ))
+    return summaries

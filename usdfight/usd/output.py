@@ -117,7 +117,7 @@ def write_result(out_path: str | os.PathLike, shot_path: str | os.PathLike, setu
     written.append(_export(events_layer(setup, result.events), out_dir / "events.usda"))
     solve = _new_layer(setup)
     solve.subLayerPaths = [f"./{name}" for name in fighter_files] + ["./events.usda"]
-    summaries = {motion.fighter: motion.summary for motion in result.motions}
+    summaries = {motion.fighter: motion.summary_dict() for motion in result.motions}
     solve.customLayerData = _vt_dictionary({
         "usdfight": {
             "toolVersion": usdfight.__version__,
@@ -167,7 +167,7 @@ def fighter_layer(setup: ShotSetup, motion: FighterMotion) -> Sdf.Layer:
     binding.CreateAnimationSourceRel().SetTargets([animation.GetPath()])
     _author_proxy(stage, f"{rig.skel_root}/{PROXY_NAME}", skeleton_path, motion, setup)
     layer.customLayerData = _vt_dictionary({"usdfight": {"fighter": motion.fighter,
-                                                         "summary": motion.summary}})
+                                                         "summary": motion.summary_dict()}})
     return layer
 
 
