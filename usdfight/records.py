@@ -2,7 +2,9 @@
 
 These records are what the core (analysis, plan, physics, crowd) works on and what
 :mod:`usdfight.usd` reads from and writes to stages. They never hold a ``pxr`` object, so
-they pickle to worker processes. Vocabulary strings follow ``DESIGN.md``.
+they pickle to worker processes. Vocabulary strings follow ``DESIGN.md``. The module is
+longer than the others on purpose: it is a catalogue of small records, every field with its
+docstring and unit, read by name rather than from top to bottom.
 
 Body frame: origin on the floor under the hips at the action's first frame, x to the
 performer's left, y up, z forward (the facing direction, horizontal).
