@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import plan_fixtures as pf
@@ -13,6 +14,7 @@ from usdfight.motion.skeleton import fk
 from usdfight.plan import solve_bout
 from usdfight.plan.bout import select
 from usdfight.plan.synthesis import plant_support_feet
+from usdfight.records import EndState, Event, FighterSummary
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +57,11 @@ def test_the_root_is_carried_without_jumps_across_action_boundaries(bout):
 def test_summary_counts_match_the_events(bout):
     a, b = bout.motions
     hits_by_a = [e for e in bout.events if e.kind == "hit" and e.actor == a.fighter]
-    assert a.summary["attacks_landed"] == len(hits_by_a)
-    assert a.summary["damage_given"] == pytest.approx(sum(e.damage for e in hits_by_a))
-    assert a.summary["damage_given"] == pytest.approx(b.summary["damage_taken"])
-    assert sum(a.summary["actions_by_kind"].values()) == len(a.launches)
-    assert 0.3 < a.summary["median_distance_m"] < 3.0
+    assert a.summary.attacks_landed == len(hits_by_a)
+    assert a.summary.damage_given == pytest.approx(sum(e.damage for e in hits_by_a))
+    assert a.summary.damage_given == pytest.approx(b.summary.damage_taken)
+    assert sum(a.summary.actions_by_kind.values()) == len(a.launches)
+    assert 0.3 < a.summary.median_distance_m < 3.0
 
 
 def test_same_inputs_and_seed_give_identical_arrays(libraries):
@@ -165,8 +167,32 @@ def test_progress_is_reported_in_frames_planned(libraries):
 def _continue(first, fighters):
     """The fighters placed where ``first`` left them, with its end states."""
     states = first.stats["end_states"]
-    return [dataclasses.replace(f, position=tuple(states[f.path]["position"]),
-                                heading=states[f.path]["heading"]) for f in fighters], states
+    return [dataclasses.replace(f, position=states[f.path].position,
+                                heading=states[f.path].heading) for f in fighters], states
+
+
+def test_the_summary_dict_has_the_keys_solve_json_prints(bout):
+    summary = bout.motions[0].summary
+    assert list(summary.as_dict()) == [
+        "actions_by_kind", "short_range_attacks", "long_range_attacks", "attacks_thrown",
+        "attacks_landed", "attacks_blocked", "attacks_dodged", "attacks_missed", "blocks_made",
+        "dodges_made", "defenses_made", "knockdowns", "damage_given", "damage_taken",
+        "median_distance_m", "checkpoints_passed", "caught_at"]
+    assert FighterSummary.from_dict(json.loads(json.dumps(summary.as_dict()))) == summary
+
+
+def test_end_states_come_back_from_their_json_form_unchanged(libraries):
+    """A crowd work file stores each EndState as JSON text: reading it back gives the very
+    same record, pending events (whose actor the file leaves out) included."""
+    a, b = pf.facing_pair(1.2, depth_a=3, depth_b=2)
+    states = solve_bout([a, b], libraries, 91, 30.0, seed=5).stats["end_states"]
+    assert all(isinstance(state, EndState) for state in states.values())
+    text = json.dumps({path: state.to_json() for path, state in states.items()}, sort_keys=True)
+    assert {path: EndState.from_json(values, path)
+            for path, values in json.loads(text).items()} == states
+    pending = dataclasses.replace(states["/Shot/A"], pending_events=(
+        Event(0.25, "hit", "/Shot/A", "/Shot/B", "jab", 3.5, (0.1, 1.5, 0.0)),))
+    assert EndState.from_json(json.loads(json.dumps(pending.to_json())), "/Shot/A") == pending
 
 
 @pytest.mark.parametrize("span", [77, 90])
@@ -193,8 +219,8 @@ def test_a_bout_cut_in_two_windows_launches_what_one_bout_launches(libraries, sp
     assert all(m.launches for m in second.motions)
     ends = whole.stats["end_states"]
     for path, state in second.stats["end_states"].items():
-        assert state["action"] == ends[path]["action"]
-        assert state["damage_given"] == pytest.approx(ends[path]["damage_given"])
+        assert state.action == ends[path].action
+        assert state.damage_given == pytest.approx(ends[path].damage_given)
 
 
 def test_the_chaser_never_runs_through_the_runaway_in_the_scenario_shot():

@@ -59,12 +59,12 @@ def test_cmu_fighters_engage(libraries, second):
                 _fighter("/Shot/B", second, 0.5, -math.pi / 2)]
     result = solve_bout(fighters, libraries, int(SECONDS * FPS) + 1, FPS, seed=1)
     summaries = [m.summary for m in result.motions]
-    distance = summaries[0]["median_distance_m"]
-    reached = sum(s["attacks_landed"] + s["attacks_blocked"] + s["attacks_dodged"]
+    distance = summaries[0].median_distance_m
+    reached = sum(s.attacks_landed + s.attacks_blocked + s.attacks_dodged
                   for s in summaries)
     assert distance < 1.1, f"median distance {distance:.2f} m"
     assert reached > 0
-    assert all(s["actions_by_kind"].get("attack", 0) > 0 for s in summaries)
+    assert all(s.actions_by_kind.get("attack", 0) > 0 for s in summaries)
 
 
 @pytest.mark.xfail(strict=False, reason=(
@@ -77,5 +77,5 @@ def test_cmu_general_boxers_stay_engaged_for_a_minute(libraries):
     fighters = [_fighter("/Shot/A", "14_01", -0.5, math.pi / 2 + 0.1),
                 _fighter("/Shot/B", "13_17", 0.5, -math.pi / 2)]
     result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=1)
-    distance = result.motions[0].summary["median_distance_m"]
+    distance = result.motions[0].summary.median_distance_m
     assert 0.6 <= distance <= 1.3, f"median distance {distance:.2f} m"

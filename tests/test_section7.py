@@ -19,6 +19,7 @@ import pytest
 
 from usdfight.analysis.library import build_library
 from usdfight.plan import solve_bout
+from usdfight.plan.cache import PlannerCache
 from usdfight.records import Fighter, Style
 from usdfight.synth.take import generate_take
 
@@ -70,13 +71,19 @@ def swapped(fighters: list[Fighter]) -> list[Fighter]:
     return [dataclasses.replace(b, path=a.path), dataclasses.replace(a, path=b.path)]
 
 
-def bouts(libraries, make, frames=FRAMES):
+@pytest.fixture(scope="session")
+def cache():
+    """One planner cache for the session: every bout here plays the same three libraries."""
+    return PlannerCache()
+
+
+def bouts(libraries, cache, make, frames=FRAMES):
     """Summaries by role ("A" is the fighter placed on the left) for original and swapped runs."""
     out = {"original": [], "swapped": []}
     for k in range(STARTS):
         fighters = make(k)
         for variant, order in (("original", fighters), ("swapped", swapped(fighters))):
-            result = solve_bout(order, libraries, frames, FPS, seed=k)
+            result = solve_bout(order, libraries, frames, FPS, seed=k, cache=cache)
             by_position = sorted(result.motions, key=lambda m: m.lpos[0, 0, 0])
             out[variant].append((by_position[0].summary, by_position[1].summary, result))
     return out
@@ -86,19 +93,19 @@ def share(flags) -> float:
     return float(np.mean(flags))
 
 
-def test_deeper_search_beats_shallower_over_twenty_bouts(libraries):
-    runs = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 4, 2))
+def test_deeper_search_beats_shallower_over_twenty_bouts(libraries, cache):
+    runs = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 4, 2))
     for variant, results in runs.items():
-        wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
+        wins = [a.damage_given > b.damage_given for a, b, _ in results]
         assert share(wins) >= 0.8, (variant, wins)
     pruned = [r.stats["share_pruned"] for results in runs.values() for _, _, r in results]
     assert np.mean(pruned) >= 0.4
 
 
-def test_tired_fighter_loses_at_equal_depth(libraries):
-    equal = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
+def test_tired_fighter_loses_at_equal_depth(libraries, cache):
+    equal = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 3, 3, library_a="tired"))
     for variant, results in equal.items():
-        losses = [a["damage_given"] < b["damage_given"] for a, b, _ in results]
+        losses = [a.damage_given < b.damage_given for a, b, _ in results]
         assert share(losses) >= 0.8, (variant, losses)
 
 
@@ -109,55 +116,55 @@ def test_tired_fighter_loses_at_equal_depth(libraries):
     "energetic fighter's in 0.18 s, inside the 0.2 s reaction time, so the tired fighter can "
     "only anticipate them, and its lower guard stops fewer; depth still wins between equals "
     "(energetic 5 v 2: 8 of 8). Issue 5 asks for >= 60% of bouts"))
-def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries):
-    deeper = bouts(libraries, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
+def test_tired_fighter_searching_depth_five_out_damages_energetic_depth_two(libraries, cache):
+    deeper = bouts(libraries, cache, lambda k: start(k, GENERAL, GENERAL, 5, 2, library_a="tired"))
     for variant, results in deeper.items():
-        wins = [a["damage_given"] > b["damage_given"] for a, b, _ in results]
+        wins = [a.damage_given > b.damage_given for a, b, _ in results]
         assert share(wins) >= 0.6, (variant, wins)
 
 
-def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxers(libraries):
-    inside = bouts(libraries, lambda k: start(k, INFIGHTER, INFIGHTER, 2, 2))
-    outside = bouts(libraries, lambda k: start(k, OUTBOXER, OUTBOXER, 2, 2))
+def test_infighters_keep_closer_and_throw_more_short_range_attacks_than_outboxers(libraries, cache):
+    inside = bouts(libraries, cache, lambda k: start(k, INFIGHTER, INFIGHTER, 2, 2))
+    outside = bouts(libraries, cache, lambda k: start(k, OUTBOXER, OUTBOXER, 2, 2))
     for variant in inside:
-        near = np.median([a["median_distance_m"] for a, _, _ in inside[variant]])
-        far = np.median([a["median_distance_m"] for a, _, _ in outside[variant]])
+        near = np.median([a.median_distance_m for a, _, _ in inside[variant]])
+        far = np.median([a.median_distance_m for a, _, _ in outside[variant]])
         assert near < far, (variant, near, far)
 
         def short_share(results):
-            short = sum(s["short_range_attacks"] for a, b, _ in results for s in (a, b))
-            long_ = sum(s["long_range_attacks"] for a, b, _ in results for s in (a, b))
+            short = sum(s.short_range_attacks for a, b, _ in results for s in (a, b))
+            long_ = sum(s.long_range_attacks for a, b, _ in results for s in (a, b))
             return short / max(short + long_, 1)
 
         assert short_share(inside[variant]) > short_share(outside[variant])
 
 
-def test_path_followers_pass_the_checkpoints_in_order(libraries):
+def test_path_followers_pass_the_checkpoints_in_order(libraries, cache):
     checkpoints = np.array([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0], [0.0, 4.0]])
 
     def make(k):
         return [dataclasses.replace(f, path_points=checkpoints)
                 for f in start(k, PATH_FOLLOWER, PATH_FOLLOWER, 3, 3)]
 
-    runs = bouts(libraries, make)
+    runs = bouts(libraries, cache, make)
     for variant, results in runs.items():
         # Checkpoints are taken strictly in order (the next one only after the current), so
         # the count passed is how far along the path each follower got.
-        least = [min(a["checkpoints_passed"], b["checkpoints_passed"]) for a, b, _ in results]
-        most = [max(a["checkpoints_passed"], b["checkpoints_passed"]) for a, b, _ in results]
+        least = [min(a.checkpoints_passed, b.checkpoints_passed) for a, b, _ in results]
+        most = [max(a.checkpoints_passed, b.checkpoints_passed) for a, b, _ in results]
         assert np.mean([p >= 1 for p in least]) >= 0.8, (variant, least)
         assert np.mean(most) >= 1.5, (variant, most)
 
 
 def _catch_times(runs):
-    return {variant: [r.motions[0].summary["caught_at"] if r.motions[0].summary["caught_at"]
+    return {variant: [r.motions[0].summary.caught_at if r.motions[0].summary.caught_at
                       is not None else next((e.time for e in r.events if e.kind == "caught"),
                                             SECONDS)
                       for _, _, r in results] for variant, results in runs.items()}
 
 
-def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
-    one = bouts(libraries, lambda k: start(k, CHASER, RUNAWAY, 3, 3, library_a="runner",
+def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries, cache):
+    one = bouts(libraries, cache, lambda k: start(k, CHASER, RUNAWAY, 3, 3, library_a="runner",
                                            library_b="runner"))
     one_times = _catch_times(one)
     for variant, times in one_times.items():
@@ -179,7 +186,7 @@ def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
                                ("swapped", [dataclasses.replace(fighters[2], path="/Shot/A"),
                                             fighters[1],
                                             dataclasses.replace(fighters[0], path="/Shot/C")])):
-            result = solve_bout(order, libraries, FRAMES, FPS, seed=k)
+            result = solve_bout(order, libraries, FRAMES, FPS, seed=k, cache=cache)
             caught = next((e.time for e in result.events if e.kind == "caught"), SECONDS)
             two[variant].append(caught)
     for variant in one_times:
@@ -187,9 +194,9 @@ def test_chaser_catches_runaway_and_two_chasers_catch_it_sooner(libraries):
             variant, two[variant], one_times[variant])
 
 
-def test_no_single_action_exceeds_fifteen_percent_of_launches_over_a_minute(libraries):
+def test_no_single_action_exceeds_fifteen_percent_of_launches_over_a_minute(libraries, cache):
     fighters = start(0, GENERAL, GENERAL, 3, 3)
-    result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=0)
+    result = solve_bout(fighters, libraries, int(60 * FPS) + 1, FPS, seed=0, cache=cache)
     for motion in result.motions:
         chosen = [launch.action for launch in motion.launches if not launch.forced]
         most = max(chosen.count(name) for name in set(chosen))

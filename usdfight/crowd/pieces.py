@@ -18,6 +18,7 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,13 +28,18 @@ from usdfight.errors import EmptyLibrary, UnreadableFile
 from usdfight.fileio import atomic_path
 from usdfight.motion.floor import place_on_floor
 
+if TYPE_CHECKING:
+    from usdfight.plan.cache import PlannerCache
+
 log = logging.getLogger(__name__)
 
 Solver = Callable[..., records.BoutResult]
 """``solve_bout(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
-initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0)``:
+initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0, cache=None)``:
 ``stats["end_states"]`` of one window is passed as ``initial_states`` of the next (see
-:func:`usdfight.plan.solve_bout`)."""
+:func:`usdfight.plan.solve_bout`), and ``cache`` is the planner cache of whoever runs the
+group (a :class:`~usdfight.plan.cache.PlannerCache`, or None), which another solver may
+ignore."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +70,7 @@ class GroupTask:
     """Node budget handed to the planner per decision, None for its default."""
     engaged: bool = True
     """Whether the group was in reach when formed (False: walking in)."""
-    initial_states: dict = field(default_factory=dict)
+    initial_states: dict[str, records.EndState] = field(default_factory=dict)
     """Prim path to the planner's end state of the last window (``stats["end_states"]`` of
     :func:`usdfight.plan.solve_bout`) for members the planner solved there: the action in
     progress, damage, recent launches and knockdowns continue. Empty for fresh starts."""
@@ -96,13 +102,13 @@ class GroupPiece:
     """Per member the launches the window owns, shot frame indices."""
     events: list[records.Event]
     """Events the window owns, shot seconds."""
-    summaries: dict[str, dict]
-    """Per member the planner's summary over the window."""
+    summaries: dict[str, records.FighterSummary | None]
+    """Per member the planner's summary over the window (None for an idle fighter)."""
     stats: dict
     """The planner's search statistics for the group's window."""
-    end_states: dict = field(default_factory=dict)
-    """Per member the planner's state at the window's last frame (plain JSON values), passed
-    on as the next window's ``initial_states``; empty for idle fighters."""
+    end_states: dict[str, records.EndState] = field(default_factory=dict)
+    """Per member the planner's state at the window's last frame, passed on as the next
+    window's ``initial_states``; empty for idle fighters."""
 
 
 def group_seed(shot_seed: int, window_index: int, members: tuple[str, ...]) -> int:
@@ -164,12 +170,14 @@ def idle_motion(library: records.MotionLibrary, position: tuple[float, float], h
 
 
 def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
-                solver: Solver | None = None) -> GroupPiece:
+                solver: Solver | None = None, cache: PlannerCache | None = None) -> GroupPiece:
     """Solve one group over its window and join it to the previous window.
 
     ``solver`` defaults to :func:`usdfight.plan.solve_bout`; it receives the task's fighters
-    and returns motions over ``task.window.frame_count`` frames, which are then offset-blended
-    onto ``task.previous_pose`` and moved to shot time.
+    and ``cache`` (the caller's :class:`~usdfight.plan.cache.PlannerCache`, so the tables of
+    the crowd's libraries are measured once for every group it solves) and returns motions
+    over ``task.window.frame_count`` frames, which are then offset-blended onto
+    ``task.previous_pose`` and moved to shot time.
     """
     window = task.window
     count = window.frame_count
@@ -177,16 +185,16 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
     lpos: dict[str, np.ndarray] = {}
     launches: dict[str, list[records.Launch]] = {}
     events: list[records.Event] = []
-    summaries: dict[str, dict] = {}
+    summaries: dict[str, records.FighterSummary | None] = {}
     stats: dict = {}
-    end_states: dict[str, dict] = {}
+    end_states: dict[str, records.EndState] = {}
     if task.idle:
         fighter = task.fighters[0]
         rot, pos = idle_motion(libraries[fighter.library], fighter.position, fighter.heading,
                                count, task.blend_frames)
         lrot[fighter.path], lpos[fighter.path] = rot, pos
         launches[fighter.path] = []
-        summaries[fighter.path] = {}
+        summaries[fighter.path] = None
     else:
         if solver is None:
             from usdfight.plan import solve_bout as solver
@@ -194,7 +202,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                         budget_nodes=task.budget_nodes,
                         initial_states=dict(task.initial_states) or None,
                         search_frames=task.search_frames, outcome_seed=task.shot_seed,
-                        time_offset=window.start / task.fps)
+                        time_offset=window.start / task.fps, cache=cache)
         for motion in result.motions:
             lrot[motion.fighter] = np.asarray(motion.lrot, dtype=float)
             lpos[motion.fighter] = np.asarray(motion.lpos, dtype=float)
@@ -202,7 +210,7 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                 dataclasses.replace(launch, frame=launch.frame + window.start)
                 for launch in motion.launches
                 if _owns_frame(window, launch.frame + window.start)]
-            summaries[motion.fighter] = dict(motion.summary)
+            summaries[motion.fighter] = motion.summary
         offset_s = window.start / task.fps
         for event in result.events:
             frame = window.start + round(event.time * task.fps)
@@ -247,9 +255,10 @@ def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None
             "launches": {member: [dataclasses.asdict(launch) for launch in piece.launches[member]]
                          for member in piece.members},
             "events": [dataclasses.asdict(event) for event in piece.events],
-            "summaries": piece.summaries,
+            "summaries": {path: {} if summary is None else summary.as_dict()
+                          for path, summary in piece.summaries.items()},
             "stats": piece.stats,
-            "end_states": piece.end_states,
+            "end_states": {path: state.to_json() for path, state in piece.end_states.items()},
         })
     document = {"pieces": meta_pieces, "extra": extra or {}}
     arrays["meta"] = np.array(json.dumps(document, sort_keys=True, default=_jsonable))
@@ -281,9 +290,11 @@ def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
             launches={member: [records.Launch(**launch) for launch in meta["launches"][member]]
                       for member in members},
             events=[_event(event) for event in meta["events"]],
-            summaries=meta["summaries"],
+            summaries={path: records.FighterSummary.from_dict(values) if values else None
+                       for path, values in meta["summaries"].items()},
             stats=meta["stats"],
-            end_states=meta.get("end_states", {}),
+            end_states={path: records.EndState.from_json(values, path)
+                        for path, values in meta.get("end_states", {}).items()},
         ))
     return pieces, document["extra"]
 

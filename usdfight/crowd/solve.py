@@ -141,7 +141,7 @@ class CrowdState:
     """The groups of the window just completed, None at the shot start."""
     checkpoints: dict[str, int] = dataclasses.field(default_factory=dict)
     """Path checkpoints each fighter has passed so far (the next window starts at the next)."""
-    end_states: dict[str, dict] = dataclasses.field(default_factory=dict)
+    end_states: dict[str, records.EndState] = dataclasses.field(default_factory=dict)
     """The planner's end state of every fighter it solved in the window just completed
     (idle fighters have none): the next window's ``initial_states``."""
 
@@ -158,7 +158,7 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
     """The state at the end of a window from its pieces and the state it started from."""
     library_of = {f.path: libraries[f.library] for f in fighters}
     positions, headings, poses = {}, {}, {}
-    end_states: dict[str, dict] = {}
+    end_states: dict[str, records.EndState] = {}
     checkpoints = dict(before.checkpoints)
     members = []
     idle = []
@@ -169,8 +169,9 @@ def state_after(pieces: list[GroupPiece], fighters: list[records.Fighter],
             positions[path], headings[path] = floor_state(rot, pos, library.takes[0].skeleton,
                                                           library.joints)
             poses[path] = (rot, pos)
-            passed = piece.summaries.get(path, {}).get("checkpoints_passed", 0)
-            checkpoints[path] = checkpoints.get(path, 0) + int(passed or 0)
+            summary = piece.summaries.get(path)
+            passed = summary.checkpoints_passed if summary is not None else 0
+            checkpoints[path] = checkpoints.get(path, 0) + passed
             if path in piece.end_states:
                 end_states[path] = piece.end_states[path]
         if piece.idle:
@@ -278,21 +279,20 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
         if path in state.end_states:
             # where the planner left the fighter (its hips path), so the action in progress
             # continues from the very spot; the offset blend takes up what synthesis differs
-            position = tuple(float(v) for v in state.end_states[path]["position"])
-            heading = float(state.end_states[path]["heading"])
+            position, heading = state.end_states[path].position, state.end_states[path].heading
         return dataclasses.replace(fighter, position=position, heading=heading,
                                    opponents=opponents, path_points=points)
 
-    def continued(members: tuple[str, ...]) -> dict[str, dict]:
+    def continued(members: tuple[str, ...]) -> dict[str, records.EndState]:
         out = {}
         for path in members:
             if path not in state.end_states:
                 continue
-            initial = dict(state.end_states[path])
-            initial["checkpoint"] = 0  # the path points handed on start at the next checkpoint
-            if initial.get("target") and initial["target"] not in members:
+            # the path points handed on start at the next checkpoint
+            initial = dataclasses.replace(state.end_states[path], checkpoint=0)
+            if initial.target and initial.target not in members:
                 # the struck opponent fights in another group now: the blow misses
-                initial["pending_hit"], initial["target"] = None, ""
+                initial = dataclasses.replace(initial, pending_hit=None, target="")
             out[path] = initial
         return out
 
@@ -482,33 +482,28 @@ def _merge_numbers(into: dict, more: dict) -> None:
             into.setdefault(key, value)
 
 
-def merge_summaries(per_window: list[dict]) -> dict:
-    """One fighter's summary over the shot from its per-window planner summaries.
+def merge_summaries(per_window: list[records.FighterSummary | None]
+                    ) -> records.FighterSummary | None:
+    """One fighter's summary over the shot from its per-window planner summaries (None for
+    the windows it idled in; None when it idled in all).
 
-    Counts and damage add up (``actions_by_kind`` key by key); ``caught_at`` is the first
-    catch; ``median_distance_m`` is recomputed over the whole shot by the caller (a median
-    does not add); any other number adds and any other value keeps its first.
+    Counts and damage add up (``actions_by_kind`` kind by kind); ``caught_at`` is the first
+    catch; ``median_distance_m`` is the first window's, for the caller to recompute over the
+    whole shot (a median does not add).
     """
-    out: dict = {}
-    for summary in per_window:
-        for key in sorted(summary):
-            value = summary[key]
-            if key == "caught_at":
-                if value is not None and out.get(key) is None:
-                    out[key] = value
-                else:
-                    out.setdefault(key, None)
-            elif key == "median_distance_m":
-                out.setdefault(key, value)
-            elif isinstance(value, dict):
-                _merge_numbers(out.setdefault(key, {}), value)
-                out[key] = dict(sorted(out[key].items()))
-            elif isinstance(value, (int, float)) and not isinstance(value, bool) \
-                    and isinstance(out.get(key, 0), (int, float)):
-                out[key] = out.get(key, 0) + value
-            else:
-                out.setdefault(key, value)
-    return out
+    solved = [summary for summary in per_window if summary is not None]
+    if not solved:
+        return None
+    kinds: dict[str, int] = {}
+    for summary in solved:
+        for kind, count in summary.actions_by_kind.items():
+            kinds[kind] = kinds.get(kind, 0) + count
+    special = ("actions_by_kind", "median_distance_m", "caught_at")
+    added = {field.name: sum(getattr(summary, field.name) for summary in solved)
+             for field in dataclasses.fields(records.FighterSummary) if field.name not in special}
+    return records.FighterSummary(
+        actions_by_kind=dict(sorted(kinds.items())), median_distance_m=solved[0].median_distance_m,
+        caught_at=next((s.caught_at for s in solved if s.caught_at is not None), None), **added)
 
 
 def nearest_opponent_distances(motions: list[records.FighterMotion],
@@ -535,7 +530,8 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
     rot_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     pos_parts: dict[str, list[np.ndarray]] = {f.path: [] for f in fighters}
     launches: dict[str, list[records.Launch]] = {f.path: [] for f in fighters}
-    window_summaries: dict[str, list[dict]] = {f.path: [] for f in fighters}
+    window_summaries: dict[str, list[records.FighterSummary | None]] = {f.path: []
+                                                                        for f in fighters}
     events: list[records.Event] = []
     stats: dict = {}
     for w, pieces in enumerate(window_pieces):
@@ -545,7 +541,7 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
                 rot_parts[path].append(piece.lrot[path][first:])
                 pos_parts[path].append(piece.lpos[path][first:])
                 launches[path].extend(piece.launches[path])
-                window_summaries[path].append(piece.summaries.get(path, {}))
+                window_summaries[path].append(piece.summaries.get(path))
             events.extend(piece.events)
             _merge_numbers(stats, piece.stats)
     motions = []
@@ -562,9 +558,11 @@ def assemble_pieces(window_pieces: list[list[GroupPiece]], fighters: list[record
             launches=sorted(launches[fighter.path], key=lambda l: (l.frame, l.action)),
             summary=merge_summaries(window_summaries[fighter.path])))
     events.sort(key=lambda e: (e.time, e.actor, e.kind, e.target, e.action))
-    for motion, distance in zip(motions, nearest_opponent_distances(motions, fighters)):
-        if "median_distance_m" in motion.summary:
-            motion.summary["median_distance_m"] = float(np.median(distance))
+    distances = nearest_opponent_distances(motions, fighters)
+    motions = [motion if motion.summary is None else dataclasses.replace(
+        motion, summary=dataclasses.replace(motion.summary,
+                                            median_distance_m=float(np.median(distance))))
+        for motion, distance in zip(motions, distances)]
     stats["crowd"] = crowd_figures(window_pieces, fighters, motions, settings, windows)
     # like solve_bout: where the planner left every fighter it solved in the last window
     stats["end_states"] = {path: piece.end_states[path] for piece in window_pieces[-1]

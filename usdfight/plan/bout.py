@@ -12,33 +12,42 @@ library clips (:mod:`usdfight.plan.synthesis`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
 import logging
 import math
 import zlib
 from collections import Counter as Tally
-from collections import OrderedDict
 
 import numpy as np
 
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
-from usdfight.plan.features import ActionTable, build_action_table, counter_matrix
-from usdfight.plan.search import (
+from usdfight.plan.cache import PlannerCache
+from usdfight.plan.expansion import child, expand
+from usdfight.plan.features import ActionTable
+from usdfight.plan.search import Searcher
+from usdfight.plan.state import (
     REPETITION_WINDOW,
     TIME_EPS,
     Avatar,
     Context,
-    Searcher,
     State,
     Stats,
-    child,
-    expand,
     perceived,
     position_at,
 )
 from usdfight.plan.synthesis import Segment, synthesize
-from usdfight.records import BoutResult, Event, Fighter, FighterMotion, Launch, MotionLibrary
+from usdfight.records import (
+    BoutResult,
+    EndState,
+    Event,
+    Fighter,
+    FighterMotion,
+    FighterSummary,
+    Launch,
+    MotionLibrary,
+)
 from usdfight.rules import MAX_SEARCH_DEPTH as MAX_DEPTH
 from usdfight.rules import check_start_separation, eligibility
 
@@ -48,58 +57,6 @@ DEFAULT_BEAM = 10
 """Default plausibility beam (choices expanded per node with two or more plies below it):
 full width costs ``b ** (depth / 2)`` expansions of ``b`` choices each, and a paper-sized
 library has ``b`` of several hundred, so depth 4 is out of reach without it."""
-
-CACHE_ENTRIES = 256
-"""Action tables (and as many counter matrices) kept between bouts: a crowd solves one
-bout per group and window, all over the same few libraries, so entries are reused."""
-
-_TABLE_CACHE: OrderedDict = OrderedDict()
-_COUNTER_CACHE: OrderedDict = OrderedDict()
-
-
-def _remember(cache: OrderedDict, key, entry) -> None:
-    """Store ``entry`` as the most recent of a least-recently-used cache."""
-    cache[key] = entry
-    cache.move_to_end(key)
-    while len(cache) > CACHE_ENTRIES:
-        cache.popitem(last=False)
-
-
-def _table(fighter: Fighter, libraries: dict[str, MotionLibrary],
-           need_reactions: bool = True) -> ActionTable:
-    """The fighter's action table, measured once per (library, reaction library) objects.
-
-    The table depends only on the two libraries (their keys name the sources) and on
-    whether reactions are needed, so fighters sharing them share one table object (its
-    ``fighter`` field names the first of them, a label only); that also keeps the counter
-    matrices, cached per pair of tables, valid from one bout to the next.
-    """
-    own = libraries[fighter.library]
-    borrowed = libraries.get(fighter.reaction_library) if fighter.reaction_library else None
-    key = (fighter.library, id(own), len(own.actions), fighter.reaction_library, id(borrowed),
-           need_reactions)
-    entry = _TABLE_CACHE.get(key)
-    if entry is not None and entry[0] is own and entry[1] is borrowed:
-        _TABLE_CACHE.move_to_end(key)
-        return entry[2]
-    table = build_action_table(fighter, libraries, need_reactions)
-    _remember(_TABLE_CACHE, key, (own, borrowed, table))
-    return table
-
-
-def _counters(attacker: ActionTable, defender: ActionTable,
-              libraries: dict[str, MotionLibrary]):
-    """The counter matrix between two tables, computed once per pair of table objects."""
-    home = defender.sources[0][0]
-    key = (id(attacker), id(defender), id(libraries.get(home)))
-    entry = _COUNTER_CACHE.get(key)
-    if entry is not None and entry[0] is attacker and entry[1] is defender \
-            and entry[2] is libraries.get(home):
-        _COUNTER_CACHE.move_to_end(key)
-        return entry[3]
-    matrix = counter_matrix(attacker, defender, libraries)
-    _remember(_COUNTER_CACHE, key, (attacker, defender, libraries.get(home), matrix))
-    return matrix
 
 
 @contextlib.contextmanager
@@ -175,69 +132,65 @@ def _action_index(table: ActionTable, name: str, library: str, fighter: Fighter)
                    f"{library!r}, which the fighter's libraries lack; solve the window again")
 
 
-def _continued_avatar(table: ActionTable, fighter: Fighter, initial: dict,
+def _continued_avatar(table: ActionTable, fighter: Fighter, initial: EndState,
                       paths: list[str]) -> Avatar:
     """The avatar of a fighter continuing an action in progress (see :func:`solve_bout`).
 
-    The fighter's position and heading are where its hips are now, ``initial["elapsed"]``
+    The fighter's position and heading are where its hips are now, ``initial.elapsed``
     seconds into the action; the launch pose is backed out with the same sampled hips path
-    the search reads (:func:`usdfight.plan.search.position_at`), so positions agree.
+    the search reads (:func:`usdfight.plan.state.position_at`), so positions agree.
     """
-    action = _action_index(table, initial["action"], initial["library"], fighter)
-    elapsed = float(initial["elapsed"])
+    action = _action_index(table, initial.action, initial.library, fighter)
+    elapsed = initial.elapsed
     frac = min(max(elapsed / float(table.duration[action]), 0.0), 1.0)
     bx, bz = table.hips_path[action, round(frac * (len(table.hips_path[action]) - 1))]
     heading = fighter.heading - float(table.turn[action]) * frac
     cos, sin = math.cos(heading), math.sin(heading)
     x = fighter.position[0] - (bx * cos + bz * sin)
     z = fighter.position[1] - (-bx * sin + bz * cos)
-    forced = initial.get("forced")
-    pending = initial.get("pending_hit")
-    target = initial.get("target") or ""
-    return Avatar(float(x), float(z), heading, action, -elapsed,
-                  max(float(initial["remaining"]), 0.0),
-                  hit=math.inf if pending is None else float(pending),
-                  target=paths.index(target) if target in paths else -1,
+    forced = initial.forced
+    pending = initial.pending_hit
+    return Avatar(float(x), float(z), heading, action, -elapsed, max(initial.remaining, 0.0),
+                  hit=math.inf if pending is None else pending,
+                  target=paths.index(initial.target) if initial.target in paths else -1,
                   forced=-1 if not forced else _action_index(table, forced[0], forced[1], fighter),
-                  checkpoint=int(initial.get("checkpoint", 0)),
-                  reacting=bool(initial.get("reacting", False)),
-                  covered_until=-math.inf if initial.get("covered") is None
-                  else float(initial["covered"]))
+                  checkpoint=initial.checkpoint, reacting=initial.reacting,
+                  covered_until=-math.inf if initial.covered is None else initial.covered)
 
 
 def _end_state(table: ActionTable, avatar: Avatar, horizon: float, fps: float, paths: list[str],
-               history: list[tuple[float, int]], carried: list[dict], damage: tuple[float, float],
-               reacting_labels=("knockdown",)) -> dict:
-    """Plain (picklable) end state of one fighter at ``horizon`` (see :func:`solve_bout`)."""
+               history: list[tuple[float, int]], carried: tuple[Event, ...],
+               damage: tuple[float, float], reacting_labels=("knockdown",)) -> EndState:
+    """The end state of one fighter at ``horizon`` (see :func:`solve_bout`)."""
     now = min(horizon, avatar.end)
     x, z, heading = position_at(table, avatar, float(now))
     library, _ = table.sources[avatar.action]
     elapsed = now - avatar.start
     forced = None
     if avatar.forced >= 0:
-        forced = [table.actions[avatar.forced].name, table.sources[avatar.forced][0]]
-    return {
-        "action": table.actions[avatar.action].name,
-        "library": library,
-        "elapsed": float(elapsed),
-        "frames_elapsed": float(elapsed * fps),
-        "remaining": float(max(avatar.end - horizon, 0.0)),
-        "position": [float(x), float(z)],
-        "heading": float(heading),
-        "pending_hit": None if avatar.hit == math.inf else float(avatar.hit - horizon),
-        "target": paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
-        "forced": forced,
-        "reacting": bool(avatar.reacting),
-        "covered": None if avatar.covered_until <= horizon else float(avatar.covered_until
-                                                                      - horizon),
-        "knocked_down": table.actions[avatar.action].label in reacting_labels,
-        "checkpoint": int(avatar.checkpoint),
-        "damage_given": float(damage[0]),
-        "damage_taken": float(damage[1]),
-        "launches": [[table.actions[a].name, table.sources[a][0], float(t - horizon)]
-                     for t, a in history if t > horizon - REPETITION_WINDOW],
-        "pending_events": carried,
-    }
+        forced = (table.actions[avatar.forced].name, table.sources[avatar.forced][0])
+    return EndState(
+        action=table.actions[avatar.action].name,
+        library=library,
+        elapsed=float(elapsed),
+        frames_elapsed=float(elapsed * fps),
+        remaining=float(max(avatar.end - horizon, 0.0)),
+        position=(float(x), float(z)),
+        heading=float(heading),
+        pending_hit=None if avatar.hit == math.inf else float(avatar.hit - horizon),
+        target=paths[avatar.target] if avatar.hit != math.inf and avatar.target >= 0 else "",
+        forced=forced,
+        reacting=bool(avatar.reacting),
+        covered=None if avatar.covered_until <= horizon else float(avatar.covered_until
+                                                                  - horizon),
+        knocked_down=table.actions[avatar.action].label in reacting_labels,
+        checkpoint=int(avatar.checkpoint),
+        damage_given=float(damage[0]),
+        damage_taken=float(damage[1]),
+        launches=tuple((table.actions[a].name, table.sources[a][0], float(t - horizon))
+                       for t, a in history if t > horizon - REPETITION_WINDOW),
+        pending_events=carried,
+    )
 
 
 def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
@@ -266,19 +219,22 @@ def select(values: np.ndarray, candidates: np.ndarray, temperature: float,
 
 def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
                  frame_count: int, fps: float, beam: int | None = None,
-                 search_frames: int | None = None) -> Context:
+                 search_frames: int | None = None, cache: PlannerCache | None = None) -> Context:
     """Validate the inputs and build the search context (tables, counters, teams, horizon).
 
     ``search_frames`` (default ``frame_count``) is how long the search believes the bout
-    lasts: nodes from its last frame on are leaves.
+    lasts: nodes from its last frame on are leaves. The action tables and counter matrices
+    come from ``cache`` (default: made for this context alone).
     """
     _validate(fighters, libraries, frame_count, fps)
+    if cache is None:
+        cache = PlannerCache()
     # A chase (paper Table 1): some fighter cannot score by hitting (its damage-given weights
     # are zero): it is a runaway, the others chase it, and catching replaces hitting, so
     # nobody needs hit reactions.
     runaways = [f.style.wd_plus_short == 0 and f.style.wd_plus_long == 0 for f in fighters]
     chase = any(runaways)
-    tables = [_table(f, libraries, need_reactions=not chase) for f in fighters]
+    tables = [cache.action_table(f, libraries, need_reactions=not chase) for f in fighters]
     if not chase:
         for fighter, table in zip(fighters, tables):
             if not table.has_attacks:
@@ -296,8 +252,8 @@ def make_context(fighters: list[Fighter], libraries: dict[str, MotionLibrary],
     counters = {}
     for i in range(len(fighters)):
         for j in opponents[i]:
-            counters[(i, j)] = _counters(tables[i], tables[j], libraries)
-            counters[(j, i)] = _counters(tables[j], tables[i], libraries)
+            counters[(i, j)] = cache.counter_matrix(tables[i], tables[j], libraries)
+            counters[(j, i)] = cache.counter_matrix(tables[j], tables[i], libraries)
     frames = max(frame_count, search_frames or 0)
     horizon = (frames - 1) / fps if frames > 1 else 1.0 / fps
     ctx = Context(paths=paths, tables=tables, styles=[f.style for f in fighters],
@@ -315,9 +271,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                fps: float, seed: int, budget_nodes: int | None = None,
                beam: int | None = DEFAULT_BEAM,
                decision_log: list | None = None, progress=None,
-               initial_states: dict[str, dict] | None = None,
+               initial_states: dict[str, EndState] | None = None,
                search_frames: int | None = None, outcome_seed: int | None = None,
-               time_offset: float = 0.0) -> BoutResult:
+               time_offset: float = 0.0, cache: PlannerCache | None = None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -332,19 +288,12 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     benchmark can replay the very same decisions. ``progress`` (a callable taking the
     number of frames planned so far) is called after every decision instant.
 
-    Windows (a crowd solve): ``stats["end_states"]`` maps every fighter's path to its state
-    at the last frame, in plain picklable values: the action in progress (``action`` name,
-    ``library`` key, ``elapsed`` seconds and ``frames_elapsed``, ``remaining`` seconds, cut
-    short when a hit interrupts it), its hips ``position`` (x, z) and ``heading`` there, a
-    still unresolved impact (``pending_hit`` seconds from the last frame, ``target`` path),
-    the ``forced`` next action ([name, library] of a reaction or get-up, or None),
-    ``reacting`` and ``knocked_down`` flags, how long it still ``covered`` up after a hit
-    reaction (seconds from the last frame, or None), the path ``checkpoint`` index, ``damage_given``
-    and ``damage_taken`` so far (this bout plus any initial state), the ``launches`` of the
-    last 10 s ([name, library, seconds from the last frame], negative) and the
-    ``pending_events`` resolved in this bout but falling after its last frame. Passing that
-    dict as ``initial_states`` of the next window (which starts ON that last frame, with each
-    fighter's ``position`` and ``heading`` set to the state's, or to where the crowd moved
+    Windows (a crowd solve): ``stats["end_states"]`` maps every fighter's path to its
+    :class:`~usdfight.records.EndState` at the last frame (the action in progress and how
+    far it got, where the hips are, a still unresolved impact, a forced next action, damage
+    so far, the launches of the last 10 s, the events resolved after the last frame). Passing
+    that dict as ``initial_states`` of the next window (which starts ON that last frame, with
+    each fighter's ``position`` and ``heading`` set to the state's, or to where the crowd moved
     it) continues every action where it was, counts the recent launches against repetition,
     and emits the pending events. ``search_frames`` (default ``frame_count``) is how long the
     search believes the bout lasts: a window that is not the shot's last passes the frames
@@ -356,11 +305,17 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
 
     Whether a guard stops a strike is drawn from ``outcome_seed`` (default ``seed``) and the
     strike's shot time, ``time_offset`` seconds plus the bout's own
-    (:func:`usdfight.plan.search.outcome_draw`): a crowd window passes the shot seed and its
+    (:func:`usdfight.plan.expansion.outcome_draw`): a crowd window passes the shot seed and its
     start, so its strikes end as in one long bout.
+
+    ``cache`` keeps the action tables, counter matrices and measured takes for the caller's
+    next bouts over the same libraries (a crowd solves many; see
+    :class:`usdfight.plan.cache.PlannerCache`); by default they are measured for this bout.
     """
+    if cache is None:
+        cache = PlannerCache()
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
-                       search_frames=search_frames)
+                       search_frames=search_frames, cache=cache)
     ctx.time_offset = float(time_offset)
     outcome_seed = seed if outcome_seed is None else outcome_seed
     tables = ctx.tables
@@ -379,19 +334,14 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         initial = initial_states.get(fighter.path)
         if initial is None:
             continue
-        for name, library, time in initial.get("launches", ()):
+        for name, library, time in initial.launches:
             history[i].append((float(time), _action_index(tables[i], name, library, fighter)))
         me = avatars[i]
         library, source_index = tables[i].sources[me.action]
         segments[i].append([Segment(me.start, library, source_index, me.x, me.z, me.heading),
                             me.end])
-        carried_events.extend(Event(time=round(float(e["time"]), 9), kind=e["kind"],
-                                    actor=fighter.path, target=e["target"], action=e["action"],
-                                    damage=float(e["damage"]), point=tuple(e["point"]),
-                                    velocity=tuple(e["velocity"]),
-                                    attack=e.get("attack", ""),
-                                    effectiveness=float(e.get("effectiveness", 0.0)))
-                              for e in initial.get("pending_events", ()))
+        carried_events.extend(dataclasses.replace(e, time=round(e.time, 9))
+                              for e in initial.pending_events)
     raw_events: list[tuple] = []
     launches: list[list[Launch]] = [[] for _ in fighters]
     totals = Stats()
@@ -462,12 +412,13 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         library = libraries[fighter.library]
         timeline = [Segment(s.start, s.library, s.action, s.x, s.z, s.heading, end)
                     for s, end in segments[i]]
-        lrot, lpos = synthesize(timeline, libraries, fighter.library,
-                                frame_count, fps)
+        lrot, lpos = synthesize(timeline, libraries, fighter.library, frame_count, fps,
+                                cache=cache)
         motions.append(FighterMotion(fighter=fighter.path, skeleton=library.takes[0].skeleton,
                                      joints=library.joints, lrot=lrot, lpos=lpos,
                                      team=fighter.team, launches=launches[i]))
-    _summaries(motions, events, tables, fighters, ctx, state, fps)
+    motions = [dataclasses.replace(motion, summary=summary)
+               for motion, summary in zip(motions, _summaries(motions, events, tables, ctx, state))]
     stats = {
         "decisions": decisions,
         "nodes": totals.nodes,
@@ -485,14 +436,11 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     }
     end_states = {}
     for i, motion in enumerate(motions):
-        initial = initial_states.get(paths[i], {})
-        damage = (float(initial.get("damage_given", 0.0)) + motion.summary["damage_given"],
-                  float(initial.get("damage_taken", 0.0)) + motion.summary["damage_taken"])
-        carried = [{"time": e.time - horizon, "kind": e.kind, "target": e.target,
-                    "action": e.action, "damage": e.damage, "point": list(e.point),
-                    "velocity": list(e.velocity), "attack": e.attack,
-                    "effectiveness": e.effectiveness}
-                   for e in later if e.actor == paths[i]]
+        initial = initial_states.get(paths[i])
+        damage = ((initial.damage_given if initial else 0.0) + motion.summary.damage_given,
+                  (initial.damage_taken if initial else 0.0) + motion.summary.damage_taken)
+        carried = tuple(dataclasses.replace(e, time=e.time - horizon)
+                        for e in later if e.actor == paths[i])
         end_states[paths[i]] = _end_state(tables[i], state.avatars[i], horizon, fps, paths,
                                           history[i], carried, damage)
     stats["end_states"] = end_states
@@ -521,12 +469,13 @@ def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:
 
 
 def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[ActionTable],
-               fighters: list[Fighter], ctx: Context, state: State, fps: float) -> None:
-    """Fill each motion's summary: launches by kind, hits, damage, distance kept."""
+               ctx: Context, state: State) -> list[FighterSummary]:
+    """Each motion's summary: launches by kind, hits, damage, distance kept."""
     hips = []
     for motion in motions:
         _, gpos = fk(motion.lrot, motion.lpos, motion.skeleton.parents)
         hips.append(gpos[:, motion.joints.hips][:, [0, 2]])
+    summaries = []
     for i, motion in enumerate(motions):
         path = motion.fighter
         by_kind = Tally()
@@ -543,26 +492,27 @@ def _summaries(motions: list[FighterMotion], events: list[Event], tables: list[A
         mine = [e for e in events if e.actor == path]
         against = [e for e in events if e.target == path]
         caught = [e for e in events if e.kind == "caught"]
-        motion.summary = {
-            "actions_by_kind": dict(sorted(by_kind.items())),
-            "short_range_attacks": int(short_range),
-            "long_range_attacks": int(long_range),
-            "attacks_thrown": int(by_kind["attack"]),
-            "attacks_landed": sum(e.kind == "hit" for e in mine),
-            "attacks_blocked": sum(e.kind == "block" for e in against),
-            "attacks_dodged": sum(e.kind == "dodge" for e in against),
-            "attacks_missed": sum(e.kind == "miss" for e in mine),
-            "blocks_made": sum(e.kind == "block" for e in mine),
-            "dodges_made": sum(e.kind == "dodge" for e in mine),
-            "defenses_made": int(by_kind["defense"]),
-            "knockdowns": sum(e.kind == "knockdown" for e in mine),
+        summaries.append(FighterSummary(
+            actions_by_kind=dict(sorted(by_kind.items())),
+            short_range_attacks=int(short_range),
+            long_range_attacks=int(long_range),
+            attacks_thrown=int(by_kind["attack"]),
+            attacks_landed=sum(e.kind == "hit" for e in mine),
+            attacks_blocked=sum(e.kind == "block" for e in against),
+            attacks_dodged=sum(e.kind == "dodge" for e in against),
+            attacks_missed=sum(e.kind == "miss" for e in mine),
+            blocks_made=sum(e.kind == "block" for e in mine),
+            dodges_made=sum(e.kind == "dodge" for e in mine),
+            defenses_made=int(by_kind["defense"]),
+            knockdowns=sum(e.kind == "knockdown" for e in mine),
             # A blocked strike's damage that goes through the guard counts, as in the objective.
-            "damage_given": float(sum(e.damage for e in mine if e.kind == "hit")
-                                  + sum(e.damage for e in against if e.kind == "block")),
-            "damage_taken": float(sum(e.damage for e in against if e.kind == "hit")
-                                  + sum(e.damage for e in mine if e.kind == "block")),
-            "median_distance_m": float(np.median(distances)),
-            "checkpoints_passed": int(state.avatars[i].checkpoint),
-            "caught_at": float(caught[0].time) if caught and (
+            damage_given=float(sum(e.damage for e in mine if e.kind == "hit")
+                               + sum(e.damage for e in against if e.kind == "block")),
+            damage_taken=float(sum(e.damage for e in against if e.kind == "hit")
+                               + sum(e.damage for e in mine if e.kind == "block")),
+            median_distance_m=float(np.median(distances)),
+            checkpoints_passed=int(state.avatars[i].checkpoint),
+            caught_at=float(caught[0].time) if caught and (
                 caught[0].actor == path or caught[0].target == path) else None,
-        }
+        ))
+    return summaries
