@@ -14,9 +14,9 @@ fighter would make are set aside (:func:`plausible`, called by
   a sampled instant (:func:`_penetrating`).
 
 Forced edges are never pruned, and when the rules would prune every choice, all come back.
-A probe (the killer heuristic's test of one choice, :meth:`usdfight.plan.search.Searcher`)
-asks whether a choice passes on its own: the answer is ``None`` when a rule flags it or
-when the answer depends on the other choices.
+A probe (the killer heuristic's test of one choice, in
+:class:`usdfight.plan.search.Searcher`) asks whether a choice passes on its own: the answer
+is ``None`` when a rule flags it or when the answer depends on the other choices.
 """
 
 from __future__ import annotations

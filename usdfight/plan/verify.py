@@ -39,7 +39,7 @@ def tree(searcher: Searcher, state: State, depth: int, path: float = 0.0):
 
 
 def tree_value(node) -> float:
-    """Min-max value of a node of :meth:`Searcher.tree`."""
+    """Min-max value of a node of :func:`tree`."""
     return node if isinstance(node, float) else node[2]
 
 
