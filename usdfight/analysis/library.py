@@ -15,7 +15,7 @@ import numpy as np
 
 from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment
 from usdfight.analysis.joints import detect_joints, upper_body
-from usdfight.errors import BadInput
+from usdfight.errors import BadInput, EmptyLibrary
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Clip
 from usdfight.records import Action, MotionLibrary, PoseNode
@@ -146,6 +146,16 @@ def build_library(clips: list[Clip], name: str, performer: str,
     nodes = [PoseNode(f"n{new:03d}", centres[old].astype(float), members[old], radii[old])
              for old, new in sorted(used.items(), key=lambda item: item[1])]
 
+    warnings = _lost_takes(clips, raw, keep, take_reports)
+    for warning in warnings:
+        log.warning("%s", warning)
+    if not any(keep):
+        names = ", ".join(clip.name for clip in clips)
+        raise EmptyLibrary(f"{names}: no action is left after the action graph's repair "
+                           f"({len(raw)} segments, every one trimmed), so there is no library "
+                           "to write; ingest these takes together with takes whose poses "
+                           "connect to theirs (a guard the performer returns to)")
+
     actions: list[Action] = []
     for keep_it, (take_index, start, end, result), a, b in zip(keep, raw, new_starts, new_ends):
         if not keep_it:
@@ -181,9 +191,29 @@ def build_library(clips: list[Clip], name: str, performer: str,
         "trimmed": len(repair.trimmed),
         "trimmed_segments": [(raw[i][0], raw[i][1], raw[i][2]) for i in repair.trimmed],
         "counters": counter_report,
+        "warnings": warnings,
     }
     say("done", 1.0)
     return library, report
+
+
+def _lost_takes(clips: list[Clip], raw: list, keep, take_reports: list[dict]) -> list[str]:
+    """One warning per take that gave segments of which the graph's repair kept none.
+
+    Also records in each take's report how many of its segments were ``kept``.
+    """
+    kept = Tally(take_index for (take_index, _, _, _), keep_it in zip(raw, keep) if keep_it)
+    given = Tally(take_index for take_index, _, _, _ in raw)
+    warnings = []
+    for take_index, clip in enumerate(clips):
+        take_reports[take_index]["kept"] = int(kept[take_index])
+        if given[take_index] and not kept[take_index]:
+            warnings.append(
+                f"{clip.name}: all {given[take_index]} of its actions were trimmed: their start "
+                "and end poses are not connected both ways to the rest of the action graph "
+                "(its largest strongly connected component), so the solver could never reach "
+                "them and leave again; ingest it with takes that return to the same poses")
+    return warnings
 
 
 def _trajectories(actions: list[Action], feature_sets: list[classify.TakeFeatures],
