@@ -71,7 +71,6 @@ from usdfight.plan.state import (
     ATTACK,
     BODY_RADIUS,
     DEFENSE,
-    REACTION,
     TIME_EPS,
     Avatar,
     Context,
@@ -120,6 +119,7 @@ it, so a struck fighter recovers instead of being locked in reactions (the strik
 block)."""
 _GUARD = np.array([GUARD_EFFECTIVENESS, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW,
                    GUARD_WHILE_ATTACKING, COVER_UP_EFFECTIVENESS])
+"""The guard constants as the kernels take them (order: :func:`kernels.guard_share`)."""
 
 _NO_POINT = np.zeros(0)
 _NO_USES = np.zeros(0, dtype=np.int64)
@@ -339,15 +339,11 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
 
 
 def _guard_share(avatar: Avatar, table: ActionTable) -> float:
-    """How much of its guard ``avatar`` holds in its action: none in a hit reaction (it covers
-    up instead), :data:`GUARD_WHILE_ATTACKING` in an attack, else all of it (a hidden action
-    shows its hands, not what it is)."""
+    """How much of its guard ``avatar`` holds (:func:`usdfight.plan.kernels.guard_share`); a
+    hidden action shows its hands, not what it is, so all of it."""
     if avatar.hidden:
         return 1.0
-    kind = int(table.kind[avatar.action])
-    if kind == REACTION:
-        return 0.0
-    return GUARD_WHILE_ATTACKING if kind == ATTACK else 1.0
+    return kernels.guard_share(int(table.kind[avatar.action]), _GUARD)
 
 
 def other_action(state: State, avatar: int) -> int:

@@ -278,12 +278,26 @@ def objective(cand, geo, head_end, turn, w_theta, w_r, r_d, w_orient, theta_d, w
 
 
 @njit(cache=True)
+def guard_share(kind, guard):
+    """Share of its guard a fighter holds in an action of ``kind``: none in a hit reaction (it
+    covers up instead), ``guard[4]`` while it attacks (one hand is busy), else all of it.
+
+    ``guard`` is the six guard constants of :mod:`usdfight.plan.expansion` in this order:
+    effectiveness, full gap (m), no gap (m), landing limit, share held while attacking,
+    cover-up effectiveness.
+    """
+    if kind == REACTION_KIND:
+        return 0.0
+    return guard[4] if kind == ATTACK_KIND else 1.0
+
+
+@njit(cache=True)
 def guard_chance(cover, head_y, hand_a_y, hand_b_y, guard):
     """Chance that a raised guard stops a strike whose line it covers with chance ``cover``.
 
-    ``guard`` is ``(effectiveness, full gap, no gap, landing limit)``: with the higher hand
-    at most ``full gap`` metres below the head joint the guard is fully up (the chance is
-    ``cover``), from ``no gap`` down it is down (0), linear between.
+    With the higher hand at most ``guard[1]`` metres below the head joint the guard is fully
+    up (the chance is ``cover``), from ``guard[2]`` down it is down (0), linear between
+    (``guard``: see :func:`guard_share`).
     """
     gap = head_y - max(hand_a_y, hand_b_y)
     return cover * min(max((guard[2] - gap) / (guard[2] - guard[1]), 0.0), 1.0)
@@ -309,9 +323,8 @@ def strike_outcome(speed, counter, chance, draw, guard):
 @njit(cache=True)
 def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, opp_torso,
              opp_start, opp_end, opp_duration, opp_reacting, opp_covered_until, resolve,
-             effectiveness, window,
-             opp_action, countered, body_radius, time_eps, cover, opp_hand_y, opp_guard,
-             guard, draw):
+             effectiveness, window, opp_action, countered, body_radius, time_eps, cover,
+             opp_hand_y, opp_guard, guard, draw):
     """The chooser's attacks against the target's known action.
 
     An impact before the target's action ends is resolved on this edge (when ``resolve``):
@@ -319,8 +332,8 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
     counter (``countered``: the target is in a defense with a counter matrix row) launched
     inside its window applies its effectiveness ``e``; without one, the target's raised
     guard stops the strike with the chance :func:`guard_chance` gives its line's ``cover``
-    and the hands' heights ``opp_hand_y`` ``(K, 2)``, times ``opp_guard`` (1, or
-    ``guard[4]`` while the target attacks: one hand is busy), decided by ``draw``
+    and the hands' heights ``opp_hand_y`` ``(K, 2)``, times ``opp_guard`` (the target's
+    :func:`guard_share`), decided by ``draw``
     (:func:`strike_outcome`). A target in a hit reaction (``opp_reacting``), or just out of
     one (before ``opp_covered_until``), covers up: the strike is blocked with ``guard[5]``
     and never starts another reaction. Only ``1 - e``
@@ -371,15 +384,14 @@ def own_hits(cand, geo, striking, t, x0, z0, hit_time, effector, impact_speed, o
 
 @njit(cache=True)
 def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, covered_until,
-                 effectiveness,
-                 window, attacker_action, countered, offset, impact, body_radius, time_eps,
-                 cover, hand_y, kind, guard, draw):
+                 effectiveness, window, attacker_action, countered, offset, impact, body_radius,
+                 time_eps, cover, hand_y, kind, guard, draw):
     """An enemy's pending attack (impact at ``hit_t``, effector at ``fist`` ``(3,)``) against
     each candidate: resolved when the impact comes before the candidate ends, touching the
     candidate's body axis at that instant, countered by a candidate launched at ``offset``
     (defense launch minus attack launch) inside its window, or meeting the raised guard of
-    a candidate (``kind``: at ``guard[4]`` of its chance while it attacks; hands' heights
-    ``hand_y`` ``(n, K, 2)``, the strike line's ``cover``, decided by ``draw``), as in
+    a candidate (its :func:`guard_share` by ``kind``; hands' heights ``hand_y``
+    ``(n, K, 2)``, the strike line's ``cover``, decided by ``draw``), as in
     :func:`own_hits`; a chooser about to react (``can_be_hit`` false) or just out of a
     reaction (the strike arrives before ``covered_until``) covers up.
     Returns ``(3, m)`` damage (m/s), the effectiveness applied and the expected damage, and
@@ -408,11 +420,10 @@ def incoming_hit(cand, geo, t, x0, z0, torso, fist, hit_t, resolve, can_be_hit, 
         if not can_be_hit or hit_t < covered_until:
             counter = max(counter, guard[5])
         chance = 0.0
-        if cover > 0.0 and kind[a] != REACTION_KIND:
-            chance = guard_chance(cover, torso[a, k, 1, 1], hand_y[a, k, 0], hand_y[a, k, 1],
-                                  guard)
-            if kind[a] == ATTACK_KIND:
-                chance = chance * guard[4]
+        share = guard_share(kind[a], guard)
+        if cover > 0.0 and share > 0.0:
+            chance = share * guard_chance(cover, torso[a, k, 1, 1], hand_y[a, k, 0],
+                                          hand_y[a, k, 1], guard)
         effect, strength, expected = strike_outcome(impact, counter, chance, draw, guard)
         out[1, i] = effect
         flags[2, i] = touches

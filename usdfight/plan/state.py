@@ -52,7 +52,6 @@ MEMO_ENTRIES = 4096
 
 ATTACK = KIND_CODES["attack"]
 DEFENSE = KIND_CODES["defense"]
-REACTION = KIND_CODES["reaction"]
 
 
 @dataclass(frozen=True)
