@@ -13,14 +13,21 @@ change fights (a planner or physics change) re-records them::
 
 and says so in its commit message; a refactor keeps them byte-identical
 (``tests/test_solved_layers.py``).
+
+Byte-identity holds for one set of numerical packages: another NumPy, SciPy, Numba or
+usd-core release may round a float differently and so change a fight. The file therefore
+records the versions it was recorded with (:func:`environment`), and the test compares the
+hashes only where those match (it skips, naming the versions, elsewhere: re-record there).
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib.metadata
 import json
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -60,20 +67,46 @@ def solve_and_hash(case: str, folder: str | os.PathLike) -> dict[str, str]:
     return hashes
 
 
+NUMERICAL_PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "usd-core")
+"""The packages whose releases may change a solved float (see the module docstring)."""
+
+
+def environment() -> dict[str, str]:
+    """The Python minor version and the versions of :data:`NUMERICAL_PACKAGES` here."""
+    found = {"python": ".".join(platform.python_version_tuple()[:2])}
+    for name in NUMERICAL_PACKAGES:
+        try:
+            found[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            found[name] = "absent"
+    return found
+
+
+def _document() -> dict:
+    return json.loads(EXPECTED.read_text()) if EXPECTED.is_file() else {}
+
+
 def expected() -> dict[str, dict[str, str]]:
     """The recorded hashes, case -> file name -> sha256."""
-    return json.loads(EXPECTED.read_text())
+    return _document().get("cases", {})
+
+
+def recorded_environment() -> dict[str, str]:
+    """The :func:`environment` the hashes were recorded in."""
+    return _document().get("environment", {})
 
 
 def record(cases: list[str]) -> None:
-    """Solve ``cases`` and write their hashes into the expected file (others are kept)."""
-    table = expected() if EXPECTED.is_file() else {}
+    """Solve ``cases`` and write their hashes into the expected file (others are kept when
+    recorded in this same environment, dropped otherwise)."""
+    table = expected() if recorded_environment() == environment() else {}
     for case in cases:
         with tempfile.TemporaryDirectory() as folder:
             table[case] = solve_and_hash(case, folder)
         print(f"recorded {case}: {len(table[case])} files", file=sys.stderr)
     table = {case: table[case] for case in CASES if case in table}
-    EXPECTED.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    document = {"environment": environment(), "cases": table}
+    EXPECTED.write_text(json.dumps(document, indent=2, sort_keys=True) + "\n")
 
 
 def main() -> int:

@@ -8,7 +8,7 @@ A change meant to change fights re-records them with ``python tests/solved_layer
 from __future__ import annotations
 
 import pytest
-from solved_layers import CASES, expected, solve_and_hash
+from solved_layers import CASES, environment, expected, recorded_environment, solve_and_hash
 
 
 def test_every_case_is_recorded():
@@ -18,6 +18,12 @@ def test_every_case_is_recorded():
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_solved_layers_are_byte_identical_to_the_recorded_hashes(case, tmp_path):
+    here, then = environment(), recorded_environment()
+    if here != then:
+        differ = ", ".join(f"{k} {then.get(k)} there, {v} here" for k, v in here.items()
+                           if then.get(k) != v)
+        pytest.skip(f"hashes recorded with other numerical packages ({differ}); re-record "
+                    "with python tests/solved_layers.py --record to pin this environment")
     recorded = expected().get(case)
     if recorded is None:
         pytest.fail(f"{case} has no recorded hashes: run python tests/solved_layers.py "
