@@ -68,9 +68,10 @@ def test_cmu_fighters_engage(libraries, second):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "at 30 fps the pair closes to a median 0.56 m (0.67 m at the takes' 60 fps, "
-    "benchmarks/bench_fight_stats.py, seeds 1-3): CMU attacks out of reach are kept as "
-    "step-ins (sparse graphs), so the fighters walk inside the 0.8 m they prefer"))
+    "with seed 1 the pair closes to a median 0.56 m, at 30 fps as at the takes' 60 fps "
+    "(seeds 2 and 3: 0.64 and 0.69 m; pooled over seeds 1-3 0.67 m, "
+    "benchmarks/bench_fight_stats.py): CMU attacks out of reach are kept as step-ins "
+    "(sparse graphs), so the fighters walk inside the 0.8 m they prefer"))
 def test_cmu_general_boxers_stay_engaged_for_a_minute(libraries):
     """Issue 14: 14_01 against 13_17, General Boxers 1 m apart, 60 s: median distance 0.6 to
     1.3 m (fighting range, neither apart nor inside each other)."""
