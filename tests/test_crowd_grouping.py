@@ -170,3 +170,35 @@ def test_fighters_of_different_groups_start_a_window_apart_and_one_group_is_left
                 assert gap >= APART_ACROSS_GROUPS_M - 1e-9
     assert out[3:].tobytes() == positions[3:].tobytes()  # one group: the planner's business
     assert separate_across_groups(positions, groups).tobytes() == out.tobytes()
+
+
+def test_each_group_plans_around_the_fighters_of_the_groups_near_it():
+    from usdfight.crowd.solve import (
+        OBSTACLE_RADIUS,
+        CrowdSettings,
+        group_window,
+        initial_state,
+        window_tasks,
+    )
+    from usdfight.records import Fighter, Style
+
+    style = Style("general")
+    spots = {"/C/A0": (0.0, 0.0), "/C/B0": (1.0, 0.0), "/C/A1": (0.0, 2.0), "/C/B1": (1.0, 2.0),
+             "/C/A2": (20.0, 0.0), "/C/B2": (21.0, 0.0)}
+    fighters = [Fighter(path, "lib", style, path[3], spot, 0.0)
+                for path, spot in sorted(spots.items())]
+    settings = CrowdSettings(frame_count=61, fps=30.0, grouping_radius=1.5)
+    state = initial_state(fighters)
+    grouping = group_window(fighters, state, settings)
+    tasks = window_tasks(fighters, state, grouping, settings.windows()[0], settings, True)
+    assert len([t for t in tasks if not t.idle]) == 3
+    for task in tasks:
+        mine = {f.path for f in task.fighters}
+        starts = {f.path: np.array(f.position) for t in tasks for f in t.fighters}
+        expected = sorted((float(p[0]), float(p[1])) for path, p in starts.items()
+                          if path not in mine and min(np.hypot(*(p - starts[m]))
+                                                      for m in mine) <= OBSTACLE_RADIUS)
+        assert list(task.obstacles) == expected
+    far = next(t for t in tasks if "/C/A2" in t.members)
+    near = next(t for t in tasks if "/C/A0" in t.members)
+    assert far.obstacles == () and len(near.obstacles) == 2

@@ -80,6 +80,10 @@ class GroupTask:
     shot_seed: int | None = None
     """The shot's seed, from which the planner draws whether guards stop strikes (keyed by
     shot time, so windowing does not change them); None: the group seed."""
+    obstacles: tuple[tuple[float, float], ...] = ()
+    """Floor positions (x, z, metres) of the fighters of other groups near this one at the
+    window's start, sorted: bodies its members plan not to walk into (``solve_bout``'s
+    ``obstacles``)."""
 
 
 @dataclass(eq=False)
@@ -202,7 +206,8 @@ def solve_group(task: GroupTask, libraries: dict[str, records.MotionLibrary],
                         budget_nodes=task.budget_nodes,
                         initial_states=dict(task.initial_states) or None,
                         search_frames=task.search_frames, outcome_seed=task.shot_seed,
-                        time_offset=window.start / task.fps, cache=cache)
+                        time_offset=window.start / task.fps, cache=cache,
+                        obstacles=np.array(task.obstacles, dtype=float).reshape(-1, 2))
         for motion in result.motions:
             lrot[motion.fighter] = np.asarray(motion.lrot, dtype=float)
             lpos[motion.fighter] = np.asarray(motion.lpos, dtype=float)

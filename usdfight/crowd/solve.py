@@ -241,6 +241,12 @@ the 30 s benchmark brawl 13 % of frames still have one (79 % without the push): 
 that start mid-window, which only the planner (teammates' bodies) or physics can prevent."""
 
 
+OBSTACLE_RADIUS = 3.0
+"""Fighters of other groups within this of a group member at a window start are obstacles
+its planner keeps clear of (:attr:`GroupTask.obstacles`): about the farthest a fighter's
+hips travel in a 2 s window plus the clearance, metres."""
+
+
 def separate_across_groups(positions: np.ndarray, groups: np.ndarray,
                            min_distance: float = APART_ACROSS_GROUPS_M,
                            iterations: int = 8) -> np.ndarray:
@@ -309,6 +315,18 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
         return tuple(dataclasses.replace(f, position=(float(x), float(z)))
                      for f, (x, z) in zip(members, positions))
 
+    floor = np.array([start_of[path] for path in paths], dtype=float).reshape(-1, 2)
+    tree = cKDTree(floor) if len(floor) else None
+    index = {path: i for i, path in enumerate(paths)}
+
+    def obstacles(members: tuple[str, ...]) -> tuple[tuple[float, float], ...]:
+        """Where the fighters of other groups within OBSTACLE_RADIUS of a member stand."""
+        mine = {index[p] for p in members}
+        near = set()
+        for i in mine:
+            near.update(tree.query_ball_point(floor[i], OBSTACLE_RADIUS))
+        return tuple(sorted((float(floor[j, 0]), float(floor[j, 1])) for j in near - mine))
+
     tasks = []
     common = {"window": window, "fps": settings.fps, "blend_frames": settings.blend_frames,
               "last_window": last_window, "budget_nodes": settings.budget_nodes}
@@ -321,7 +339,7 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
             previous_pose={p: state.poses[p] for p in group.members if p in state.poses},
             engaged=group.engaged, initial_states=continued(group.members),
             search_frames=settings.frame_count - window.start, shot_seed=settings.seed,
-            **common))
+            obstacles=obstacles(group.members), **common))
     for path in grouping.idle:
         tasks.append(GroupTask(
             members=(path,),

@@ -32,6 +32,7 @@ from usdfight.plan.state import (
     TIME_EPS,
     Avatar,
     Context,
+    K,
     State,
     Stats,
     perceived,
@@ -273,7 +274,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                decision_log: list | None = None, progress=None,
                initial_states: dict[str, EndState] | None = None,
                search_frames: int | None = None, outcome_seed: int | None = None,
-               time_offset: float = 0.0, cache: PlannerCache | None = None) -> BoutResult:
+               time_offset: float = 0.0, cache: PlannerCache | None = None,
+               obstacles=None) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -308,6 +310,11 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     (:func:`usdfight.plan.expansion.outcome_draw`): a crowd window passes the shot seed and its
     start, so its strikes end as in one long bout.
 
+    ``obstacles`` (``(k, 2)`` floor positions, metres) are bodies outside the bout that
+    stand in the way: no fighter plans a move whose hips pass within
+    :data:`usdfight.plan.pruning.OBSTACLE_CLEARANCE` of one (a crowd passes the fighters of
+    the nearby groups).
+
     ``cache`` keeps the action tables, counter matrices and measured takes for the caller's
     next bouts over the same libraries (a crowd solves many; see
     :class:`usdfight.plan.cache.PlannerCache`); by default they are measured for this bout.
@@ -317,6 +324,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
                        search_frames=search_frames, cache=cache)
     ctx.time_offset = float(time_offset)
+    if obstacles is not None and len(obstacles):
+        points = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+        ctx.obstacles = np.repeat(points[:, :, None], K, axis=2)
     outcome_seed = seed if outcome_seed is None else outcome_seed
     tables = ctx.tables
     paths = ctx.paths

@@ -11,7 +11,9 @@ fighter would make are set aside (:func:`plausible`, called by
 - *idle defense*: a defense while the opponent is neither attacking nor showing any sign
   of attack (:func:`_idle_defenses`);
 - *penetration*: a choice whose hips come within :data:`PENETRATION` of an opponent's at
-  a sampled instant (:func:`_penetrating`).
+  a sampled instant, or within :data:`OBSTACLE_CLEARANCE` of a body outside the bout
+  (a crowd's other groups, :attr:`usdfight.plan.state.Context.obstacles`)
+  (:func:`_penetrating`).
 
 Forced edges are never pruned, and when the rules would prune every choice, all come back.
 A probe (the killer heuristic's test of one choice, in
@@ -45,6 +47,11 @@ APPROACH = 0.1
 (where the opponent will be then) than it started: a step-in, metres."""
 PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
+OBSTACLE_CLEARANCE = 0.45
+"""Hips closer than this to a body outside the bout (:attr:`Context.obstacles`) at a
+sampled instant flag a choice as penetrating: wider than :data:`PENETRATION` because that
+body moves meanwhile in a way this bout cannot know (it turns and steps about a fist's
+width in the time of one action), metres."""
 
 _SAMPLES_AFTER_LAUNCH = np.arange(1, K)
 _CHASE_SAMPLES = np.array([K // 2, K - 1])
@@ -215,4 +222,8 @@ def _penetrating(ctx: Context, state: State, chooser: int, cand: np.ndarray, tes
         kernels.penetrating(cand, tested, table.hips_path, extent, geo, t, x0, z0, samples, hips,
                             first, avatar.start, avatar.end, float(otab.duration[avatar.action]),
                             PENETRATION, close)
+    for hips in ctx.obstacles:
+        # a body standing still: every sample is the same point
+        kernels.penetrating(cand, tested, table.hips_path, extent, geo, t, x0, z0, samples, hips,
+                            0, 0.0, 0.0, 1.0, OBSTACLE_CLEARANCE, close)
     return close

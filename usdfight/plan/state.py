@@ -170,6 +170,12 @@ class Context:
     window of a crowd solve draws what one long bout draws."""
     poses: PoseMemo = field(default_factory=PoseMemo)
     """Sampled positions and end poses of the avatar states the search meets."""
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, K)))
+    """``(k, 2, K)`` floor positions (x, z rows, one column per sample, metres) of bodies
+    outside the bout that its fighters must not walk into: in a crowd, the fighters of
+    other groups near this one, where they stand at the window's start (their motion in
+    the window is planned in parallel, unknown here). See
+    :data:`usdfight.plan.pruning.OBSTACLE_CLEARANCE`."""
 
 
 @dataclass(frozen=True)
