@@ -238,6 +238,10 @@ class Fighter:
     body_radii: tuple[tuple[str, float], ...] = ()
     """Per body part capsule radius overrides ``(part, metres)`` (``fight:bodyParts`` and
     ``fight:bodyRadii``); parts not named keep the computed radius."""
+    character: str = ""
+    """Prim path of the production character (``fight:character``) the fighter is retargeted
+    onto, ``""`` for none; its :attr:`library` and :attr:`reaction_library` are then the
+    keys of the libraries retargeted onto it."""
 
 
 @dataclass(frozen=True)
@@ -525,6 +529,31 @@ class FighterRig:
     units."""
     skeleton_to_world: np.ndarray
     """``(4, 4)`` the same for the Skeleton (equal to the SkelRoot's when none)."""
+    character: str = ""
+    """Prim path of the fighter's production character (:class:`Character`), ``""`` for none."""
+
+
+@dataclass(frozen=True, eq=False)
+class Character:
+    """A production character read from a stage: its Skeleton as core arrays, where it lives
+    and how its joints were matched to a fighter's capture."""
+
+    path: str
+    """Prim path of the character (the target of ``fight:character``)."""
+    skeleton_path: str
+    """Prim path of its Skeleton (below :attr:`path`)."""
+    tokens: tuple[str, ...]
+    """The Skeleton's joint tokens, in its order."""
+    skeleton: Skeleton
+    """Joint names (the tokens' last elements), parents and rest local offsets, metres, Y up,
+    in the space of the character prim's parent."""
+    rest_lrot: np.ndarray
+    """``(J, 4)`` rest local rotations (the rig's joint orients and rest pose), x y z w."""
+    skeleton_to_parent: np.ndarray
+    """``(4, 4)`` row-vector matrix from the Skeleton's space to the character prim's parent
+    space, stage units (what placing the character under a SkelRoot puts below it)."""
+    meshes: tuple[str, ...] = ()
+    """Prim paths of the meshes bound to the Skeleton."""
 
 
 @dataclass
@@ -568,6 +597,8 @@ class ShotSetup:
     """Absolute paths of every layer file the composed shot uses (never to be written)."""
     input_hash: str = ""
     """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
+    characters: dict = field(default_factory=dict)
+    """Production characters (:class:`Character`) by prim path, those fighters are bound to."""
 
     @property
     def frame_count(self) -> int:

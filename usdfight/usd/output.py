@@ -39,15 +39,17 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import usdfight
 from usdfight.errors import BadInput
+from usdfight.motion.retarget import rig_transforms
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import rest_positions
 from usdfight.physics.bodies import fighter_bodies
 from usdfight.physics.capsules import capsule_mesh
 from usdfight.records import BoutResult, Event, FighterMotion, ShotSetup
+from usdfight.usd.character import CHARACTER_REFERENCE
 from usdfight.usd.skel import (
     author_animation,
     author_skeleton,
-    define_leaf,
+    define_mesh,
     export_layer,
     joint_tokens,
     up_axis_rotation,
@@ -146,7 +148,11 @@ def fighter_layer(setup: ShotSetup, motion: FighterMotion) -> Sdf.Layer:
     rig = setup.rigs[motion.fighter]
     tokens = tuple(joint_tokens(motion.skeleton))
     Sdf.CreatePrimInLayer(layer, Sdf.Path(rig.skel_root))
-    if rig.skeleton and rig.joints == tokens:
+    character = setup.characters.get(rig.character) if rig.character else None
+    if character is not None:
+        skeleton_path, placement = _place_character(layer, rig, character)
+        tokens = character.tokens
+    elif rig.skeleton and rig.joints == tokens:
         skeleton_path = rig.skeleton
         Sdf.CreatePrimInLayer(layer, Sdf.Path(skeleton_path))
         placement = rig.skeleton_to_world
@@ -159,15 +165,28 @@ def fighter_layer(setup: ShotSetup, motion: FighterMotion) -> Sdf.Layer:
         if rig.skeleton:
             log.info("%s: Skeleton %s has other joints than the library's; animating a new "
                      "%s", motion.fighter, rig.skeleton, skeleton_path)
+    lrot, lpos = motion.lrot, motion.lpos
+    if character is not None:
+        lrot, lpos = rig_transforms(lrot, lpos, character.skeleton, character.rest_lrot)
     animation = author_animation(stage, f"{skeleton_path}/{ANIMATION_NAME}", motion.skeleton,
-                                 motion.lrot, motion.lpos, setup.time_codes(), setup.up_axis,
-                                 setup.metres_per_unit, placement)
+                                 lrot, lpos, setup.time_codes(), setup.up_axis,
+                                 setup.metres_per_unit, placement,
+                                 tokens if character is not None else None)
     skeleton_prim = stage.GetPrimAtPath(skeleton_path)
     binding = UsdSkel.BindingAPI.Apply(skeleton_prim)
     binding.CreateAnimationSourceRel().SetTargets([animation.GetPath()])
-    _author_proxy(stage, f"{rig.skel_root}/{PROXY_NAME}", skeleton_path, motion, setup)
+    proxy = _author_proxy(stage, f"{rig.skel_root}/{PROXY_NAME}", skeleton_path, motion, setup)
+    if character is not None:
+        # The character's own meshes are the render body; the capsules stay for viewports.
+        proxy.CreatePurposeAttr(UsdGeom.Tokens.proxy)
     layer.customLayerData = _vt_dictionary({"usdfight": {"fighter": motion.fighter,
                                                          "summary": motion.summary_dict()}})
+    if character is not None:
+        # Added once nothing composes the layer on its own, where the internal reference to
+        # the shot's character cannot resolve (it does in the composed solved shot).
+        del stage, binding, animation, skeleton_prim, proxy
+        layer.GetPrimAtPath(f"{rig.skel_root}/{CHARACTER_REFERENCE}").referenceList.Prepend(
+            Sdf.Reference(primPath=Sdf.Path(character.path)))
     return layer
 
 
@@ -236,22 +255,30 @@ def _uniform(spec: Sdf.PrimSpec, name: str, type_name, value) -> None:
     attribute.default = value
 
 
+def _place_character(layer: Sdf.Layer, rig, character) -> tuple[str, np.ndarray]:
+    """Reference the fighter's character under its SkelRoot (as a plain Xform: the fighter's
+    SkelRoot is the one skinning it); returns the placed Skeleton's path and its
+    local-to-world matrix at the first frame (stage units, row vectors)."""
+    path = Sdf.Path(rig.skel_root).AppendChild(CHARACTER_REFERENCE)
+    spec = Sdf.CreatePrimInLayer(layer, path)
+    spec.specifier = Sdf.SpecifierDef
+    spec.typeName = "Xform"
+    relative = Sdf.Path(character.skeleton_path).MakeRelativePath(Sdf.Path(character.path))
+    skeleton_path = str(path) if str(relative) == "." else str(path.AppendPath(relative))
+    Sdf.CreatePrimInLayer(layer, Sdf.Path(skeleton_path))
+    placement = np.asarray(character.skeleton_to_parent) @ np.asarray(rig.skel_root_to_world)
+    return skeleton_path, placement
+
+
 def _author_proxy(stage: Usd.Stage, path: str, skeleton_path: str, motion: FighterMotion,
-                  setup: ShotSetup) -> None:
+                  setup: ShotSetup) -> UsdGeom.Mesh:
     """A capsule Mesh bound rigidly (one joint, weight 1 per vertex) in the rest pose."""
     body = fighter_bodies([motion], setup.fighters)[0]
     mesh_data = capsule_mesh(body, rest_positions(motion.skeleton))
     up = up_axis_rotation(setup.up_axis)
     points = quat_apply(up, mesh_data.points) / setup.metres_per_unit
-    mesh = UsdGeom.Mesh(define_leaf(stage, path, "Mesh"))
-    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
-        mesh_data.face_vertex_counts.astype(np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(
-        mesh_data.face_vertex_indices.astype(np.int32)))
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    low, high = points.min(axis=0), points.max(axis=0)
-    mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*low.tolist()), Gf.Vec3f(*high.tolist())]))
+    mesh = define_mesh(stage, path, points, mesh_data.face_vertex_counts,
+                       mesh_data.face_vertex_indices)
     hue = (zlib.crc32(motion.fighter.encode("utf-8")) % 360) / 360.0
     colour = Gf.Vec3f(*_hsv_to_rgb(hue, 0.55, 0.85))
     mesh.CreateDisplayColorAttr(Vt.Vec3fArray([colour]))
@@ -262,6 +289,7 @@ def _author_proxy(stage: Usd.Stage, path: str, skeleton_path: str, motion: Fight
     binding.CreateJointWeightsPrimvar(constant=False, elementSize=1).Set(
         Vt.FloatArray.FromNumpy(np.ones(len(points), dtype=np.float32)))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    return mesh
 
 
 def _hsv_to_rgb(hue: float, saturation: float, value: float) -> tuple[float, float, float]:

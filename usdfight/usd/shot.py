@@ -28,6 +28,7 @@ import hashlib
 import logging
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -113,12 +114,17 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
             team=team or str(where), position=position, heading=heading,
             reaction_library=reaction, opponents=opponents,
             path_points=_checkpoints(stage, prim, xform_cache, up_axis, metres_per_unit),
-            body_radii=_body_radii(prim, metres_per_unit)))
-        rigs[str(where)] = _rig(prim, xform_cache, root_to_world)
+            body_radii=_body_radii(prim, metres_per_unit),
+            character=_character_target(prim)))
+        rigs[str(where)] = _rig(prim, xform_cache, root_to_world, fighters[-1].character)
 
     check_start_separation(fighters)
     libraries = {key: read_library(stage, key) for key in library_paths}
     _check_reactions(fighters, libraries)
+    characters = {}
+    if any(fighter.character for fighter in fighters):
+        fighters = _retargeted(stage, fighters, libraries, characters, up_axis,
+                               metres_per_unit)
     default_prim = stage.GetDefaultPrim()
     input_files = _layer_files(stage)
     return ShotSetup(
@@ -128,7 +134,8 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
         metres_per_unit=metres_per_unit, seed=shot_seed,
         default_prim=default_prim.GetName() if default_prim else "",
         shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs,
-        input_files=input_files, input_hash=_contents_hash(input_files))
+        input_files=input_files, input_hash=_contents_hash(input_files),
+        characters=characters)
 
 
 def _body_radii(prim: Usd.Prim, metres_per_unit: float) -> tuple[tuple[str, float], ...]:
@@ -319,15 +326,70 @@ def _checkpoints(stage: Usd.Stage, prim: Usd.Prim, xform_cache: UsdGeom.XformCac
     return core[:, [0, 2]].copy()
 
 
-def _rig(prim: Usd.Prim, xform_cache: UsdGeom.XformCache, root_to_world: np.ndarray) -> FighterRig:
-    """The SkelRoot's first Skeleton (if any) and both world matrices."""
+def _rig(prim: Usd.Prim, xform_cache: UsdGeom.XformCache, root_to_world: np.ndarray,
+         character: str = "") -> FighterRig:
+    """The SkelRoot's first Skeleton (if any), both world matrices and its character."""
     for child in Usd.PrimRange(prim):
         if child.IsA(UsdSkel.Skeleton):
             joints = tuple(str(t) for t in UsdSkel.Skeleton(child).GetJointsAttr().Get() or [])
             matrix = np.array(xform_cache.GetLocalToWorldTransform(child), dtype=float)
             return FighterRig(str(prim.GetPath()), str(child.GetPath()), joints, root_to_world,
-                              matrix)
-    return FighterRig(str(prim.GetPath()), "", (), root_to_world, root_to_world.copy())
+                              matrix, character)
+    return FighterRig(str(prim.GetPath()), "", (), root_to_world, root_to_world.copy(),
+                      character)
+
+
+def _character_target(prim: Usd.Prim) -> str:
+    """The prim path ``fight:character`` targets, ``""`` when it is not authored."""
+    targets = _targets(prim, "fight:character")
+    return str(targets[0].GetPrimPath()) if targets else ""
+
+
+def _retargeted(stage: Usd.Stage, fighters: list[Fighter], libraries: dict[str, MotionLibrary],
+                characters: dict, up_axis: str, metres_per_unit: float) -> list[Fighter]:
+    """Fighters bound to a character get their libraries retargeted onto it, under the keys
+    ``<library>@<character>`` (with the joint map's pairs when authored) added to
+    ``libraries``; ``characters`` is filled with the characters read."""
+    from usdfight.motion.retarget import check_match, match_joints, retarget_library
+    from usdfight.usd.character import joint_map_pairs, read_character
+
+    out = []
+    for fighter in fighters:
+        if not fighter.character:
+            out.append(fighter)
+            continue
+        prim = stage.GetPrimAtPath(fighter.path)
+        if fighter.character not in characters:
+            characters[fighter.character] = read_character(stage, fighter.character, up_axis,
+                                                           metres_per_unit, fighter.path)
+        character = characters[fighter.character]
+        try:
+            pairs = joint_map_pairs(prim)
+        except BadInput as exc:
+            raise MalformedStage(f"{fighter.path}: {exc}") from None
+        suffix = "@" + fighter.character + ("#" + ";".join(f"{a}={b}" for a, b in pairs)
+                                            if pairs else "")
+        keys = {}
+        for key in (fighter.library, fighter.reaction_library):
+            if not key:
+                continue
+            new_key = key + suffix
+            keys[key] = new_key
+            if new_key in libraries:
+                continue
+            library = libraries[key]
+            try:
+                match = match_joints(library.skeleton, character.skeleton, pairs)
+            except BadInput as exc:
+                raise MalformedStage(f"{fighter.path}: {exc}") from None
+            check_match(match, f"{fighter.path}: fight:character {character.path}")
+            log.info("%s: library %s retargeted onto %s:\n%s", fighter.path, key,
+                     character.path, "\n".join(match.report()))
+            libraries[new_key] = retarget_library(library, character.skeleton,
+                                                  character.rest_lrot, match)
+        out.append(replace(fighter, library=keys[fighter.library],
+                           reaction_library=keys.get(fighter.reaction_library, "")))
+    return out
 
 
 def _check_reactions(fighters: list[Fighter], libraries: dict[str, MotionLibrary]) -> None:

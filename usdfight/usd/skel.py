@@ -139,7 +139,8 @@ def author_skeleton(stage: Usd.Stage, path: str, skeleton: Skeleton, up_axis: st
 def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.ndarray,
                      lpos: np.ndarray, time_codes: np.ndarray, up_axis: str = "Y",
                      metres_per_unit: float = 1.0,
-                     placement: Gf.Matrix4d | np.ndarray | None = None) -> UsdSkel.Animation:
+                     placement: Gf.Matrix4d | np.ndarray | None = None,
+                     tokens: tuple[str, ...] | None = None) -> UsdSkel.Animation:
     """Define a SkelAnimation at ``path`` from ``lrot`` ``(F, J, 4)`` and ``lpos`` ``(F, J, 3)``
     (metres, Y up, world) sampled at ``time_codes`` ``(F,)``.
 
@@ -147,7 +148,8 @@ def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.n
     stage's units and up axis, with joint tokens identical to :func:`author_skeleton`'s.
     ``placement`` is the bound Skeleton prim's local-to-world matrix (stage units, row
     vectors, e.g. a placed SkelRoot's): its inverse is folded into the roots so the composed
-    joints land on the given world motion.
+    joints land on the given world motion. ``tokens`` replaces the joint tokens (a
+    production Skeleton's own, in the skeleton's joint order).
     """
     lrot = np.asarray(lrot, dtype=float)
     lpos = np.asarray(lpos, dtype=float)
@@ -169,7 +171,8 @@ def author_animation(stage: Usd.Stage, path: str, skeleton: Skeleton, lrot: np.n
     translations = _canonical(stage_lpos)
     scales = Vt.Vec3hArray.FromNumpy(np.ones((joint_count, 3), dtype=np.float16))
     animation = UsdSkel.Animation(define_leaf(stage, path, "SkelAnimation"))
-    animation.CreateJointsAttr(Vt.TokenArray(joint_tokens(skeleton)))
+    animation.CreateJointsAttr(Vt.TokenArray(list(tokens) if tokens is not None
+                                             else joint_tokens(skeleton)))
     translations_attr = animation.CreateTranslationsAttr()
     rotations_attr = animation.CreateRotationsAttr()
     scales_attr = animation.CreateScalesAttr()
@@ -426,19 +429,7 @@ def _skeleton_from_prim(path, usd_skeleton: UsdSkel.Skeleton,
         raise MalformedStage(f"{path}: Skeleton {prim_path} has invalid joints ({reason})")
     parents = np.array(topology.GetParentIndices(), dtype=np.int64)
     rest = usd_skeleton.GetRestTransformsAttr().Get()
-    if rest is not None and len(rest) == len(tokens):
-        rest_rot, rest_pos = _decompose(np.array(rest, dtype=float))
-    else:
-        bind = usd_skeleton.GetBindTransformsAttr().Get()
-        if bind is None or len(bind) != len(tokens):
-            raise MalformedStage(f"{path}: Skeleton {prim_path} has neither restTransforms nor "
-                                 f"bindTransforms for its {len(tokens)} joints; author them")
-        world = np.array(bind, dtype=float)
-        local = world.copy()
-        for j, parent in enumerate(parents):
-            if parent >= 0:
-                local[j] = world[j] @ np.linalg.inv(world[parent])
-        rest_rot, rest_pos = _decompose(local)
+    rest_rot, rest_pos = rest_transforms(usd_skeleton, parents, f"{path}: Skeleton {prim_path}")
     leaves = [token.rsplit("/", 1)[-1] for token in tokens]
     names = leaves if len(set(leaves)) == len(leaves) else [t.replace("/", "_") for t in tokens]
     rest_attribute = usd_skeleton.GetRestTransformsAttr()
@@ -446,6 +437,41 @@ def _skeleton_from_prim(path, usd_skeleton: UsdSkel.Skeleton,
         rest_attribute = usd_skeleton.GetBindTransformsAttr()
     _, offsets = stage_to_core(rest_rot, rest_pos, parents, *authored_units(rest_attribute))
     return Skeleton(tuple(names), parents, offsets), rest_rot, rest_pos
+
+
+def rest_transforms(usd_skeleton: UsdSkel.Skeleton, parents: np.ndarray,
+                    where: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(J, 4)`` rest local rotations and ``(J, 3)`` translations of a Skeleton as authored
+    (stage units and up axis): its restTransforms, else local transforms of its
+    bindTransforms; raises :class:`MalformedStage` starting with ``where`` without either."""
+    count = len(parents)
+    rest = usd_skeleton.GetRestTransformsAttr().Get()
+    if rest is not None and len(rest) == count:
+        return _decompose(np.array(rest, dtype=float))
+    bind = usd_skeleton.GetBindTransformsAttr().Get()
+    if bind is None or len(bind) != count:
+        raise MalformedStage(f"{where} has neither restTransforms nor bindTransforms for its "
+                             f"{count} joints; author them")
+    world = np.array(bind, dtype=float)
+    local = world.copy()
+    for j, parent in enumerate(parents):
+        if parent >= 0:
+            local[j] = world[j] @ np.linalg.inv(world[parent])
+    return _decompose(local)
+
+
+def define_mesh(stage: Usd.Stage, path: str, points: np.ndarray, face_vertex_counts: np.ndarray,
+                face_vertex_indices: np.ndarray) -> UsdGeom.Mesh:
+    """A polygonal Mesh leaf at ``path`` (:func:`define_leaf`): ``(V, 3)`` points in stage
+    units, its faces, no subdivision, and its extent."""
+    mesh = UsdGeom.Mesh(define_leaf(stage, path, "Mesh"))
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(face_vertex_counts.astype(np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(face_vertex_indices.astype(np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    low, high = points.min(axis=0), points.max(axis=0)
+    mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*low.tolist()), Gf.Vec3f(*high.tolist())]))
+    return mesh
 
 
 def _sample_times(animation: UsdSkel.Animation) -> list[float]:
