@@ -152,9 +152,21 @@ class JointMatch:
         return [name for j, name in enumerate(self.source_names) if j not in used]
 
     @property
+    def floor_roots(self) -> list[str]:
+        """Unmatched character joints above the hips (a floor root), which follow the hips'
+        floor position."""
+        hips = self.target_roles.get("hips")
+        if hips is None or len(self._target_parents) == 0:
+            return []
+        return [self.target_names[j] for j in _ancestors(self._target_parents, hips)[1:]
+                if self.source_of[j] < 0]
+
+    @property
     def at_rest(self) -> list[str]:
-        """Character joints held at their rest transform."""
-        return [self.target_names[t] for t in np.flatnonzero(self.source_of < 0)]
+        """Character joints held at their rest transform (rotation and translation)."""
+        moving = set(self.floor_roots)
+        return [self.target_names[t] for t in np.flatnonzero(self.source_of < 0)
+                if self.target_names[t] not in moving]
 
     @property
     def unmatched_roles(self) -> list[str]:
@@ -183,6 +195,8 @@ class JointMatch:
 
     _source_parents: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64),
                                         repr=False)
+    _target_parents: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64),
+                                        repr=False)
 
     def report(self) -> list[str]:
         """Lines describing the match: the pairs, capture joints unused, joints at rest."""
@@ -190,6 +204,9 @@ class JointMatch:
         lines.append("  capture joints driving nothing: "
                      + (", ".join(self.unmatched_source) or "none"))
         lines.append("  character joints held at rest: " + (", ".join(self.at_rest) or "none"))
+        if self.floor_roots:
+            lines.append("  character joints following the hips on the floor: "
+                         + ", ".join(self.floor_roots))
         missing = self.unmatched_roles
         if missing:
             lines.append("  core joints unmatched: " + ", ".join(missing))
@@ -302,7 +319,7 @@ def match_joints(source: Skeleton, target: Skeleton,
             source_of[target.names.index(character_name)] = s
     _drop_inconsistent(source_of, source.parents, target.parents)
     return JointMatch(tuple(source.names), tuple(target.names), source_of, source_roles,
-                      target_roles, source.parents.copy())
+                      target_roles, source.parents.copy(), target.parents.copy())
 
 
 def parse_joint_map(pairs) -> tuple[tuple[str, str], ...]:
