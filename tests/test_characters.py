@@ -95,7 +95,7 @@ def test_a_flattened_file_with_a_character_validates_on_its_own(solved, tmp_path
     alone.parent.mkdir()
     shutil.move(flat, alone)
     stage = Usd.Stage.Open(str(alone))
-    assert [p for p in validate_stage(stage) if p.check != "missingUnits"] == []
+    assert validate_stage(stage) == []
     assert stage.GetPrimAtPath("/Shot/Red/FightCharacter/Body").IsA(UsdGeom.Mesh)
     assert _skin(stage, "/Shot/Red", 30)["Body"].shape[0] > 100
 
@@ -158,3 +158,14 @@ def test_read_character_gives_rest_pose_and_meshes():
     rig = character_skeleton("unreal", 1.6, "T", 0.97)
     np.testing.assert_allclose(rest_world(character.skeleton, character.rest_lrot)[1],
                                rest_world(rig.skeleton, rig.rest_lrot)[1], atol=1e-6)
+
+
+def test_inspect_prints_the_joint_map_the_unused_and_the_resting_joints():
+    from usdfight.usd.inspect import summary_lines
+
+    summary = api.inspect_stage(SHOT)
+    red = next(f for f in summary["fighters"] if f["path"] == "/Shot/Red")
+    assert "LeftForeArm -> mixamorig_LeftForeArm" in red["characterMatch"]["pairs"]
+    assert "mixamorig_LeftHandThumb1" in red["characterMatch"]["atRest"]
+    text = "\n".join(summary_lines(summary))
+    assert "character joints following the hips: root" in text

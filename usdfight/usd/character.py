@@ -27,6 +27,7 @@ from usdfight.motion.retarget import REQUIRED_ROLES, match_joints, parse_joint_m
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Skeleton
 from usdfight.records import Character
+from usdfight.usd import skel
 from usdfight.usd.skel import (
     author_skeleton,
     define_mesh,
@@ -130,6 +131,44 @@ def character_problems(stage: Usd.Stage, fighter: Usd.Prim,
                              "name them in fight:characterJointMap "
                              "('captureJoint=characterJoint')")))
     return problems
+
+
+def library_skeleton(stage: Usd.Stage, fighter: Usd.Prim):
+    """The core skeleton of a fighter's library, or ``None`` when it cannot be read (other
+    checks report why)."""
+    for target in relationship_targets(fighter, "fight:library"):
+        library = stage.GetPrimAtPath(target)
+        for skeleton_path in relationship_targets(library, "fight:skeleton") if library else []:
+            prim = stage.GetPrimAtPath(skeleton_path)
+            if prim and prim.IsA(UsdSkel.Skeleton):
+                usd_skeleton = UsdSkel.Skeleton(prim)
+                tokens = [str(t) for t in usd_skeleton.GetJointsAttr().Get() or []]
+                try:
+                    return skel._skeleton_from_prim(str(target), usd_skeleton, tokens)[0]
+                except MalformedStage:
+                    return None
+    return None
+
+
+def match_summary(stage: Usd.Stage, fighter: Usd.Prim) -> dict:
+    """The joint match of ``fighter``'s library onto its character as JSON-ready lists:
+    ``pairs`` ("capture -> character"), ``unusedCapture``, ``atRest``, ``followHips`` and
+    ``unmatchedCoreJoints``; empty when either skeleton cannot be read (``validate`` says
+    why)."""
+    targets = relationship_targets(fighter, "fight:character")
+    library = library_skeleton(stage, fighter)
+    if not targets or library is None:
+        return {}
+    try:
+        character = read_character(stage, str(targets[0]),
+                                   str(UsdGeom.GetStageUpAxis(stage)),
+                                   float(UsdGeom.GetStageMetersPerUnit(stage)))
+        match = match_joints(library, character.skeleton, joint_map_pairs(fighter))
+    except BadInput:
+        return {}
+    return {"pairs": [f"{a} -> {b}" for a, b in match.pairs],
+            "unusedCapture": match.unmatched_source, "atRest": match.at_rest,
+            "followHips": match.floor_roots, "unmatchedCoreJoints": match.unmatched_roles}
 
 
 def write_character(path: str | os.PathLike, rig, mesh, up_axis: str = "Y",

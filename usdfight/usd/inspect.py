@@ -1,7 +1,8 @@
 """A summary of a fight stage: fighters, libraries and their action graphs, counters, styles.
 
 Reads the prims directly through the usdFight schema attributes (the full library reader
-lives elsewhere) into a plain JSON-ready dict (:func:`inspect_stage`), and renders it as
+lives elsewhere; a fighter's ``fight:character`` adds its joint match, from
+:mod:`usdfight.usd.character`) into a plain JSON-ready dict (:func:`inspect_stage`), and renders it as
 lines of text (:func:`summary_lines`). Graph connectivity treats each FightAction as a
 directed edge from its ``fight:startNode`` to its ``fight:endNode`` pose node; the largest
 strongly connected component is the part of the graph a fighter can keep moving around in.
@@ -104,6 +105,11 @@ def inspect_stage(stage: Usd.Stage) -> dict:
                 "library": _first_target(prim, "fight:library"),
                 "reactionLibrary": _first_target(prim, "fight:reactionLibrary"),
             })
+            if _first_target(prim, "fight:character"):
+                from usdfight.usd.character import match_summary
+
+                fighters[-1]["character"] = _first_target(prim, "fight:character")
+                fighters[-1]["characterMatch"] = match_summary(stage, prim)
         if type_name == "FightMotionLibrary":
             libraries.append(_library_summary(stage, prim))
         elif type_name == "FightCounter":
@@ -158,6 +164,16 @@ def summary_lines(summary: dict) -> list[str]:
     for fighter in summary["fighters"]:
         lines.append(f"  {fighter['path']}: team {fighter['team'] or '-'}, style "
                      f"{fighter['style'] or '-'}, library {fighter['library'] or '-'}")
+        if fighter.get("character"):
+            match = fighter.get("characterMatch") or {}
+            lines.append(f"    character {fighter['character']}: joint map (capture -> "
+                         f"character) {', '.join(match.get('pairs', [])) or '-'}")
+            for key, title in (("unusedCapture", "capture joints driving nothing"),
+                               ("atRest", "character joints held at rest"),
+                               ("followHips", "character joints following the hips"),
+                               ("unmatchedCoreJoints", "core joints unmatched")):
+                if match.get(key):
+                    lines.append(f"      {title}: {', '.join(match[key])}")
     lines.append(f"libraries: {len(summary['libraries'])}")
     for library in summary["libraries"]:
         graph = library["graph"]

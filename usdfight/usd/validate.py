@@ -22,7 +22,7 @@ from pxr import Sdf, Tf, Usd, UsdSkel, UsdValidation
 
 from usdfight.errors import MalformedStage
 from usdfight.records import ALL_LABELS, ATTACK_LABELS, DEFENSE_LABELS, LABELS_BY_KIND
-from usdfight.usd.character import character_problems
+from usdfight.usd.character import character_problems, library_skeleton
 from usdfight.usd.schemas import API_SCHEMAS, TYPED_SCHEMAS, registration_problem
 from usdfight.usd.stage import (
     missing_unit_metadata,
@@ -171,27 +171,8 @@ def _fighters(stage: Usd.Stage) -> list[Problem]:
         problems += _target_type_problem(stage, prim, "fight:reactionLibrary",
                                          "FightMotionLibrary")
         problems += [Problem(path, check, message) for check, message in
-                     character_problems(stage, prim, _library_skeleton(stage, prim))]
+                     character_problems(stage, prim, library_skeleton(stage, prim))]
     return problems
-
-
-def _library_skeleton(stage: Usd.Stage, fighter: Usd.Prim):
-    """The core skeleton of a fighter's library, or ``None`` when it cannot be read (other
-    checks report why)."""
-    from usdfight.usd.skel import _skeleton_from_prim
-
-    for target in relationship_targets(fighter, "fight:library"):
-        library = stage.GetPrimAtPath(target)
-        for skeleton_path in relationship_targets(library, "fight:skeleton") if library else []:
-            prim = stage.GetPrimAtPath(skeleton_path)
-            if prim and prim.IsA(UsdSkel.Skeleton):
-                usd_skeleton = UsdSkel.Skeleton(prim)
-                tokens = [str(t) for t in usd_skeleton.GetJointsAttr().Get() or []]
-                try:
-                    return _skeleton_from_prim(str(target), usd_skeleton, tokens)[0]
-                except MalformedStage:
-                    return None
-    return None
 
 
 def _missing_targets(stage: Usd.Stage) -> list[Problem]:
