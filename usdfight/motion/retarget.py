@@ -540,25 +540,11 @@ def retarget_library(library, target: Skeleton, target_rest_lrot: np.ndarray | N
     the leg ratio; the role joints are the character's. The planner and the physics then
     measure everything on the character's bones.
     """
-    from usdfight.records import JointMap
-
     scale = leg_scale(library.skeleton, target, match, target_rest_lrot)
     neutral = neutral_skeleton(target, target_rest_lrot)
     takes = [retarget_clip(take, target, match, target_rest_lrot, scale, neutral)
              for take in library.takes]
-    roles = match.target_roles
-    try:
-        joints = JointMap(hips=roles["hips"], head=roles["head"], left_foot=roles["leftFoot"],
-                          right_foot=roles["rightFoot"],
-                          left_toe=roles.get("leftToe", roles["leftFoot"]),
-                          right_toe=roles.get("rightToe", roles["rightFoot"]),
-                          left_hand=roles["leftHand"], right_hand=roles["rightHand"],
-                          left_shoulder=roles["leftUpperArm"],
-                          right_shoulder=roles["rightUpperArm"], left_hip=roles["leftThigh"],
-                          right_hip=roles["rightThigh"])
-    except KeyError as missing:
-        raise BadInput(f"the character's Skeleton has no {missing.args[0]} joint; name it in "
-                       "fight:characterJointMap") from None
+    joints = joint_map_from_roles(match.target_roles)
     actions = [replace(action,
                        effector=match.target_joint(action.effector) if action.effector else "",
                        reach_m=action.reach_m * scale,
@@ -566,6 +552,26 @@ def retarget_library(library, target: Skeleton, target_rest_lrot: np.ndarray | N
                        root_delta=tuple(float(v) * scale for v in action.root_delta))
                for action in library.actions]
     return replace(library, skeleton=neutral, joints=joints, takes=takes, actions=actions)
+
+
+def joint_map_from_roles(roles: dict[str, int]):
+    """The :class:`~usdfight.records.JointMap` of :func:`find_roles`' roles (its shoulders are
+    the upper arms, its hips the thighs, toes fall back to the feet); raises
+    :class:`BadInput` naming a missing role."""
+    from usdfight.records import JointMap
+
+    try:
+        return JointMap(hips=roles["hips"], head=roles["head"], left_foot=roles["leftFoot"],
+                        right_foot=roles["rightFoot"],
+                        left_toe=roles.get("leftToe", roles["leftFoot"]),
+                        right_toe=roles.get("rightToe", roles["rightFoot"]),
+                        left_hand=roles["leftHand"], right_hand=roles["rightHand"],
+                        left_shoulder=roles["leftUpperArm"],
+                        right_shoulder=roles["rightUpperArm"], left_hip=roles["leftThigh"],
+                        right_hip=roles["rightThigh"])
+    except KeyError as missing:
+        raise BadInput(f"the skeleton has no {missing.args[0]} joint; name it in "
+                       "fight:characterJointMap") from None
 
 
 def foot_slide(gpos: np.ndarray, foot: int, planted: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from usdfight.errors import BadInput, JointsNotFound, MalformedStage
 from usdfight.frames import in_range
+from usdfight.motion.retarget import find_roles, joint_map_from_roles
 from usdfight.motion.skeleton import Skeleton
 from usdfight.physics.bodies import fighter_capsules
 from usdfight.records import EVENT_KINDS, Event, SolvedCamera, SolvedFighter, SolvedShot
@@ -180,6 +181,17 @@ def _core_skeleton(query: UsdSkel.SkeletonQuery, tokens: list[str], up_axis: str
     offsets = rest[:, 3, :3] * metres_per_unit
     roots = parents < 0
     offsets[roots] = to_core_points(rest[roots, 3, :3], up_axis, metres_per_unit)
+    linear = rest[:, :3, :3]
+    if not np.allclose(linear[~roots], np.eye(3), atol=1e-9):
+        # A production rig's joint orients: bake the rest pose into the offsets (the core's
+        # identity-rest convention) so the body model is sized from where the joints stand.
+        world = rest.copy()
+        for j, parent in enumerate(parents):
+            if parent >= 0:
+                world[j] = rest[j] @ world[parent]
+        positions = world[:, 3, :3]
+        offsets[~roots] = to_core_points(positions[~roots] - positions[parents[~roots]],
+                                         up_axis, metres_per_unit)
     leaves = [token.rsplit("/", 1)[-1] for token in tokens]
     names = leaves if len(set(leaves)) == len(leaves) else [t.replace("/", "_") for t in tokens]
     return Skeleton(tuple(names), parents, offsets)
@@ -192,8 +204,11 @@ def _joint_map(skeleton: Skeleton, prim: Usd.Prim):
     try:
         return detect_joints(skeleton)
     except JointsNotFound as exc:
-        log.warning("%s: %s; drawing one capsule per bone", prim.GetPath(), exc)
-        return None
+        try:  # production rigs (mixamorig_, SMPL): the retargeting's role finder
+            return joint_map_from_roles(find_roles(skeleton))
+        except BadInput:
+            log.warning("%s: %s; drawing one capsule per bone", prim.GetPath(), exc)
+            return None
 
 
 def _read_events(stage: Usd.Stage, first_time_code: float, time_codes_per_second: float,
