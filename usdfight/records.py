@@ -169,6 +169,10 @@ class MotionLibrary:
     """Frame rate of every take."""
     source: str = ""
     """Where the takes came from."""
+    body_scale: float = 1.0
+    """Size of the body the takes move relative to the performer's: the leg-length ratio of
+    the production character they were retargeted onto (:mod:`usdfight.motion.retarget`),
+    1.0 for a capture's own skeleton, unitless."""
 
     def action_index(self) -> dict[str, int]:
         """Map from action name to its index in :attr:`actions`."""

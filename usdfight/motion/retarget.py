@@ -551,7 +551,8 @@ def retarget_library(library, target: Skeleton, target_rest_lrot: np.ndarray | N
                        impact_speed=action.impact_speed * scale,
                        root_delta=tuple(float(v) * scale for v in action.root_delta))
                for action in library.actions]
-    return replace(library, skeleton=neutral, joints=joints, takes=takes, actions=actions)
+    return replace(library, skeleton=neutral, joints=joints, takes=takes, actions=actions,
+                   body_scale=library.body_scale * scale)
 
 
 def joint_map_from_roles(roles: dict[str, int]):

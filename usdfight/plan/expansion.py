@@ -267,7 +267,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         cand, geo, striking, t, x0, z0, table.hit_time, table.effector_at_hit, table.impact_speed,
         opp_torso, opp.start, opp.end, opp_duration, opp.reacting, opp.covered_until,
         not state.caught, matrix_e,
-        matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS, table.guard_cover,
+        matrix_w, opp.action, countered, BODY_RADIUS * opp_table.body_scale, TIME_EPS,
+        table.guard_cover,
         opp_table.hand_height[opp.action],
         _guard_share(opp, opp_table), _GUARD, draw)
     own_hit, own_damage, own_effect, own_expected = own
@@ -289,7 +290,7 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             cand, geo, t, x0, z0, table.torso, fist, other.hit, not state.caught, me.forced < 0,
             t + style.reaction_time if me.reacting else me.covered_until,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
-            float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS,
+            float(otab.impact_speed[other.action]), BODY_RADIUS * table.body_scale, TIME_EPS,
             float(otab.guard_cover[other.action]), table.hand_height, table.kind, _GUARD, draw)
         incoming.append([e, other.hit, resolved, lands, damage, effect, touches, None, expected])
     # Who interrupts whom: the earlier landing hit cancels the later (ties: both land); a

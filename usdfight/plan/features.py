@@ -114,6 +114,10 @@ class ActionTable:
     """Index of a ``getUp`` action forced after a knockdown, ``-1`` when none."""
     has_attacks: bool
     """Whether any action is an attack."""
+    body_scale: float = 1.0
+    """The fighter's body size relative to its capture (its library's
+    :attr:`~usdfight.records.MotionLibrary.body_scale`): strikes onto it must come within
+    ``BODY_RADIUS`` times this of its torso axis (:mod:`usdfight.plan.state`), unitless."""
 
     @property
     def size(self) -> int:
@@ -278,7 +282,8 @@ def build_action_table(fighter: Fighter, libraries: dict[str, MotionLibrary],
         reaction_strength=reaction_strength, get_up=get_up,
         recoveries=np.array([i for i in range(own_count) if actions[i].label == "stepBack"],
                             dtype=int),
-        has_attacks=bool(any(a.kind == "attack" for a in actions)))
+        has_attacks=bool(any(a.kind == "attack" for a in actions)),
+        body_scale=float(own.body_scale))
 
 
 @dataclass(eq=False)

@@ -75,7 +75,8 @@ def plausible(ctx: Context, state: State, chooser: int, cand: np.ndarray, geo: n
         # are the way on, swung as plain moves.
         flagged, count = kernels.out_of_reach(
             cand, table.end_node, int(table.end_node[me.action]), x0, z0, geo, striking,
-            BODY_RADIUS, REACH_SLACK, APPROACH, keep)
+            BODY_RADIUS * max((ctx.tables[e].body_scale for e in ctx.opponents[chooser]),
+                              default=1.0), REACH_SLACK, APPROACH, keep)
         if probe and flagged:
             return None
         if stats is not None:
@@ -156,7 +157,8 @@ def _attack_signs(ctx: Context, attacker: int, defender: int, matrix: CounterMat
     signs = None
     if len(attacks):
         reach = float(np.max(np.hypot(table.effector_at_hit[attacks, 0],
-                                      table.effector_at_hit[attacks, 2]))) + BODY_RADIUS
+                                      table.effector_at_hit[attacks, 2]))) \
+            + BODY_RADIUS * ctx.tables[defender].body_scale
         effective = matrix.effectiveness[attacks] > 0
         windows = [_merged_windows(matrix.window[attacks[effective[:, d]], d])
                    if effective[:, d].any() else ([], []) for d in range(effective.shape[1])]

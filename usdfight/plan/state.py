@@ -41,7 +41,9 @@ from usdfight.records import Style
 
 BODY_RADIUS = 0.25
 """Reach of a strike onto the torso-and-head capsule axis: torso half-width (about 0.18 m)
-plus a fist or foot (about 0.05 m) plus slack, metres."""
+plus a fist or foot (about 0.05 m) plus slack, metres, for a capture's own body; a fighter
+retargeted onto a character is struck within this times its
+:attr:`~usdfight.plan.features.ActionTable.body_scale`."""
 REPETITION_WINDOW = 10.0
 """Seconds over which repeated uses of an action count against it (control term)."""
 TIME_EPS = 1e-6
