@@ -169,3 +169,43 @@ def test_inspect_prints_the_joint_map_the_unused_and_the_resting_joints():
     assert "mixamorig_LeftHandThumb1" in red["characterMatch"]["atRest"]
     text = "\n".join(summary_lines(summary))
     assert "character joints following the hips: root" in text
+
+
+def test_a_y_up_metre_character_in_a_z_up_centimetre_film_shot(tmp_path):
+    """The character prim turns and scales the asset; body and proxy skin in place."""
+    stages = tmp_path / "stages"
+    shutil.copytree(REPO / "stages", stages, ignore=shutil.ignore_patterns("crowd", "scenarios"))
+    text = (stages / "demo" / "film_zup_cm_24fps.usda").read_text()
+    text = text.replace('    def SkelRoot "Blue" (', '''    def Scope "Characters"
+    {
+        token visibility = "invisible"
+
+        def "Scrapper" (
+            prepend references = @../characters/scrapper.usda@
+        )
+        {
+            float3 xformOp:rotateXYZ = (90, 0, 0)
+            float3 xformOp:scale = (100, 100, 100)
+            uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]
+        }
+    }
+
+    def SkelRoot "Blue" (''', 1)
+    text = text.replace("rel fight:library = </Shot/Libraries/Tired>",
+                        "rel fight:character = </Shot/Characters/Scrapper>\n"
+                        "        rel fight:library = </Shot/Libraries/Tired>")
+    shot = stages / "demo" / "film_character.usda"
+    shot.write_text(text)
+    out = tmp_path / "out" / "solved.usda"
+    api.solve_shot(shot, out, frames="1001:1024", physics=False)
+    stage = Usd.Stage.Open(str(out))
+    assert validate_stage(stage) == []
+    skeleton = stage.GetPrimAtPath("/Shot/Blue/FightCharacter/Skeleton")
+    to_world = np.array(UsdGeom.Xformable(skeleton).ComputeLocalToWorldTransform(1020))
+    extents = {}
+    for name, points in _skin(stage, "/Shot/Blue", 1020).items():
+        world = np.c_[points, np.ones(len(points))] @ to_world
+        extents[name] = (world[:, :3].min(axis=0), world[:, :3].max(axis=0))
+    assert 150.0 < extents["Body"][1][2] < 175.0  # centimetres, Z up: a 1.6 m character
+    for body, proxy in zip(extents["Body"], extents["FightProxy"]):
+        np.testing.assert_allclose(body, proxy, atol=8.0)

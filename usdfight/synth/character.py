@@ -60,6 +60,9 @@ _RADII = {"hips": 0.15, "spine1": 0.14, "spine2": 0.15, "spine3": 0.15, "neck": 
           "thigh": 0.085, "shin": 0.06, "foot": 0.045, "toe": 0.035}
 """Body radius at each bone (the bone from the joint to its first child), metres for 1.75 m."""
 
+_LEAF_LENGTHS = {"head": 0.19, "hand": 0.09, "foot": 0.14, "toe": 0.07}
+"""Length of the body part drawn at a joint without children, metres for 1.75 m."""
+
 NAMINGS = ("mixamo", "humanik", "unreal", "smpl", "cmu_asf")
 """The rig naming conventions :func:`character_skeleton` can write."""
 
@@ -223,12 +226,20 @@ def character_mesh(rig: CharacterRig, segments: int = 10, rings: int = 7) -> Cha
             continue
         children = [c for c in skeleton.children(j) if rig.keys[c] not in ("leftThumb1",
                                                                             "rightThumb1")]
-        if not children:
+        start = gpos[j]
+        if children:
+            child = children[0]
+            end = gpos[child]
+        elif part in _LEAF_LENGTHS and skeleton.parents[j] >= 0:
+            # A rig without an end joint (the mannequin's head): the body part still gets
+            # its shape, upward for the head, along the parent's bone otherwise.
+            child = j
+            along = start - gpos[skeleton.parents[j]]
+            direction = np.array([0.0, 1.0, 0.0]) if part == "head" else \
+                along / max(float(np.linalg.norm(along)), 1e-9)
+            end = start + direction * _LEAF_LENGTHS[part] * scale
+        else:
             continue
-        child = children[0]
-        start, end = gpos[j], gpos[child]
-        if part == "head":
-            end = start + (end - start) * 1.0
         radius = _RADII[part] * scale
         flat = 0.75 if part in ("hips", "spine1", "spine2", "spine3") else 1.0
         base = sum(len(p) for p in points)

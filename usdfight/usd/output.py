@@ -175,7 +175,9 @@ def fighter_layer(setup: ShotSetup, motion: FighterMotion) -> Sdf.Layer:
     skeleton_prim = stage.GetPrimAtPath(skeleton_path)
     binding = UsdSkel.BindingAPI.Apply(skeleton_prim)
     binding.CreateAnimationSourceRel().SetTargets([animation.GetPath()])
-    proxy = _author_proxy(stage, f"{rig.skel_root}/{PROXY_NAME}", skeleton_path, motion, setup)
+    proxy = _author_proxy(stage, f"{rig.skel_root}/{PROXY_NAME}", skeleton_path, motion, setup,
+                          None if character is None
+                          else np.linalg.inv(np.asarray(character.skeleton_to_parent)))
     if character is not None:
         # The character's own meshes are the render body; the capsules stay for viewports.
         proxy.CreatePurposeAttr(UsdGeom.Tokens.proxy)
@@ -271,8 +273,12 @@ def _place_character(layer: Sdf.Layer, rig, character) -> tuple[str, np.ndarray]
 
 
 def _author_proxy(stage: Usd.Stage, path: str, skeleton_path: str, motion: FighterMotion,
-                  setup: ShotSetup) -> UsdGeom.Mesh:
-    """A capsule Mesh bound rigidly (one joint, weight 1 per vertex) in the rest pose."""
+                  setup: ShotSetup, geom_bind: np.ndarray | None = None) -> UsdGeom.Mesh:
+    """A capsule Mesh bound rigidly (one joint, weight 1 per vertex) in the rest pose.
+
+    ``geom_bind`` (row-vector 4x4, stage units) takes the mesh's points into the bound
+    Skeleton's space; identity by default (a Skeleton placed where the SkelRoot is), the
+    inverse of the character's Skeleton placement for a character."""
     body = fighter_bodies([motion], setup.fighters)[0]
     mesh_data = capsule_mesh(body, rest_positions(motion.skeleton))
     up = up_axis_rotation(setup.up_axis)
@@ -288,7 +294,8 @@ def _author_proxy(stage: Usd.Stage, path: str, skeleton_path: str, motion: Fight
         Vt.IntArray.FromNumpy(mesh_data.joint_of_vertex.astype(np.int32)))
     binding.CreateJointWeightsPrimvar(constant=False, elementSize=1).Set(
         Vt.FloatArray.FromNumpy(np.ones(len(points), dtype=np.float32)))
-    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0) if geom_bind is None
+                                        else Gf.Matrix4d(np.asarray(geom_bind).tolist()))
     return mesh
 
 
