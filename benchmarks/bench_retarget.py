@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from usdfight import api
-from usdfight.motion.retarget import match_joints, retarget_motion
+from usdfight.motion.joint_match import match_joints
+from usdfight.motion.retarget import retarget_motion
 from usdfight.physics.bodies import body_capsules, segment_closest_params, segment_ends
 from usdfight.synth.character import character_mesh, character_skeleton
 from usdfight.usd.character import write_character

@@ -7,10 +7,9 @@ import numpy as np
 import pytest
 
 from usdfight.errors import BadInput
+from usdfight.motion.joint_match import CORE_ROLES, match_joints
 from usdfight.motion.retarget import (
-    CORE_ROLES,
     foot_slide,
-    match_joints,
     neutral_skeleton,
     planted_frames,
     retarget_library,

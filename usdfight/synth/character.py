@@ -124,7 +124,7 @@ def character_skeleton(naming: str = "mixamo", height_m: float = 1.9, pose: str 
 
     >>> rig = character_skeleton("unreal", 1.6)
     >>> rig.skeleton.names[:3], rig.skeleton.joint_count
-    (('root', 'pelvis', 'spine_01'), 33)
+    (('root', 'pelvis', 'spine_01'), 31)
     """
     if naming not in _NAMES:
         raise ValueError(f"naming {naming!r}: use one of {', '.join(NAMINGS)}")

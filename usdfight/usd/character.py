@@ -23,7 +23,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
 from usdfight.errors import BadInput, MalformedStage
-from usdfight.motion.retarget import REQUIRED_ROLES, match_joints, parse_joint_map
+from usdfight.motion.joint_match import REQUIRED_ROLES, match_joints, parse_joint_map
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Skeleton
 from usdfight.records import Character

@@ -350,7 +350,8 @@ def _retargeted(stage: Usd.Stage, fighters: list[Fighter], libraries: dict[str, 
     """Fighters bound to a character get their libraries retargeted onto it, under the keys
     ``<library>@<character>`` (with the joint map's pairs when authored) added to
     ``libraries``; ``characters`` is filled with the characters read."""
-    from usdfight.motion.retarget import check_match, match_joints, retarget_library
+    from usdfight.motion.joint_match import check_match, match_joints
+    from usdfight.motion.retarget import retarget_library
     from usdfight.usd.character import joint_map_pairs, read_character
 
     out = []

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from usdfight.errors import BadInput, JointsNotFound, MalformedStage
 from usdfight.frames import in_range
-from usdfight.motion.retarget import find_roles, joint_map_from_roles
+from usdfight.motion.joint_match import find_roles, joint_map_from_roles
 from usdfight.motion.skeleton import Skeleton
 from usdfight.physics.bodies import fighter_capsules
 from usdfight.records import EVENT_KINDS, Event, SolvedCamera, SolvedFighter, SolvedShot
