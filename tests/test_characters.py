@@ -209,3 +209,15 @@ def test_a_y_up_metre_character_in_a_z_up_centimetre_film_shot(tmp_path):
     assert 150.0 < extents["Body"][1][2] < 175.0  # centimetres, Z up: a 1.6 m character
     for body, proxy in zip(extents["Body"], extents["FightProxy"]):
         np.testing.assert_allclose(body, proxy, atol=8.0)
+
+
+def test_committed_sample_characters_are_what_their_script_makes():
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, str(REPO / "stages" / "characters" /
+                                              "make_characters.py"), "--check"],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stdout + run.stderr
+    for name in ("brawler", "scrapper"):
+        assert (REPO / "stages" / "characters" / f"{name}.usda").stat().st_size < 2_000_000
