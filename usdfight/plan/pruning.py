@@ -47,11 +47,14 @@ APPROACH = 0.1
 (where the opponent will be then) than it started: a step-in, metres."""
 PENETRATION = 0.3
 """Hips closer than this at a sampled instant means the bodies penetrate, metres."""
-OBSTACLE_CLEARANCE = 0.45
+OBSTACLE_CLEARANCE = 0.6
 """Hips closer than this to a body outside the bout (:attr:`Context.obstacles`) at a
-sampled instant flag a choice as penetrating: wider than :data:`PENETRATION` because that
-body moves meanwhile in a way this bout cannot know (it turns and steps about a fist's
-width in the time of one action), metres."""
+sampled instant flag a choice as penetrating: the distance at which two bodies touch
+(:data:`usdfight.crowd.metrics.BODY_CONTACT_M`), wider than :data:`PENETRATION` because that
+body moves meanwhile in a way this bout cannot know. Measured on 100 fighters, 10 s
+(``benchmarks/bench_crowd.py --large 0 --seconds 10``): frames where bodies of different
+groups touch 29.7% without obstacles, 25.7% at 0.45 m, 23.8% at 0.6 m; closest hips 0.25,
+0.14 and 0.46 m; metres."""
 
 _SAMPLES_AFTER_LAUNCH = np.arange(1, K)
 _CHASE_SAMPLES = np.array([K // 2, K - 1])
