@@ -338,6 +338,9 @@ def ingest(takes: Sequence[PathLike], output: PathLike | None = None, *, perform
     """Turn one performer's takes (BVH, or UsdSkel in USD files) into a motion library layer
     (``usdfight ingest``): segments, labels, the action graph and the counter table.
 
+    ``takes`` are files, folders (their BVH and USD files, sorted, sub-folders included,
+    motion libraries left out) or glob patterns (:func:`expand_takes`); takes of different
+    frame rates are resampled to the highest of them (the library's rate).
     ``output`` defaults to ``<first take>.library.usdc`` here (``.usda`` for text); ``name``
     to the performer made a valid prim name; ``joint_map`` (a file of ``role = JointName``
     lines, or that dict) names joints the detection cannot find; ``animation`` picks the
@@ -350,10 +353,11 @@ def ingest(takes: Sequence[PathLike], output: PathLike | None = None, *, perform
     from usdfight.usd.library_io import write_library
     from usdfight.usd.skel import read_animation
 
-    takes = [str(take) for take in takes]
-    if not takes:
-        raise BadUsage("ingest: give at least one take")
+    takes = expand_takes(takes)
     output = Path(output or f"{Path(takes[0]).stem}.library.usdc")
+    takes = [take for take in takes if Path(take).resolve() != output.resolve()]
+    if not takes:
+        raise BadUsage(f"ingest: the only take given is the output {output}")
     if output.suffix not in (".usdc", ".usda", ".usd"):
         raise BadUsage(f"ingest: output {output} must end in .usdc, .usd or .usda")
     name = name or re.sub(r"\W", "_", performer) or "library"
@@ -377,6 +381,46 @@ def ingest(takes: Sequence[PathLike], output: PathLike | None = None, *, perform
     write_library(output, library, source_files=list(takes) if record_sources else [])
     report["output"] = str(output)
     return IngestResult(output, library, report)
+
+
+TAKE_FILE_SUFFIXES = (".bvh", ".usd", ".usda", ".usdc")
+"""Suffixes of the capture files ``ingest`` reads from a folder or a glob."""
+
+
+def expand_takes(takes: Sequence[PathLike]) -> list[str]:
+    """Capture files named by ``takes``: files as given, folders as their take files (sorted,
+    sub-folders included, ``*.library.usd*`` motion libraries left out), glob patterns as
+    their sorted matches. Each file once, in that order; :class:`BadUsage` when a folder or a
+    pattern names no take, or nothing is given."""
+    import glob
+
+    found: list[str] = []
+    for take in takes:
+        text = str(take)
+        path = Path(text)
+        if path.is_dir():
+            matches = sorted(str(p) for p in path.rglob("*") if _is_take_file(p))
+            if not matches:
+                raise BadUsage(f"ingest: folder {text} holds no take "
+                               f"({', '.join(TAKE_FILE_SUFFIXES)} files)")
+        elif not path.exists() and glob.has_magic(text):
+            matches = sorted(p for p in glob.glob(text, recursive=True)
+                             if _is_take_file(Path(p)))
+            if not matches:
+                raise BadUsage(f"ingest: pattern {text} matches no take "
+                               f"({', '.join(TAKE_FILE_SUFFIXES)} files)")
+        else:
+            matches = [text]
+        found.extend(matches)
+    if not found:
+        raise BadUsage("ingest: give at least one take")
+    return list(dict.fromkeys(found))
+
+
+def _is_take_file(path: Path) -> bool:
+    """A capture file a folder or a glob contributes (not a library ingest wrote)."""
+    return (path.is_file() and path.suffix.lower() in TAKE_FILE_SUFFIXES
+            and ".library." not in path.name)
 
 
 def validate(paths: Sequence[PathLike]) -> ValidationReport:
@@ -479,27 +523,30 @@ def export(solved: PathLike, *, bvh: PathLike | None = None,
 
 
 def synth(performer: str, output: PathLike, *, seconds: float = 60.0, seed: int = 0,
-          fps: float = 60.0, progress: ProgressCallback | None = None) -> list[Path]:
+          fps: float = 60.0, clip: str | None = None,
+          progress: ProgressCallback | None = None) -> list[Path]:
     """Write a procedural sample performer's take (``usdfight synth``): BVH (centimetres) or
     a UsdSkel layer by ``output``'s suffix, and ``<stem>.labels.json`` beside it with the
-    true segments. Returns both files."""
+    true segments. ``clip`` (``punches``, ``sidestep`` or ``run``) makes a short clip of that
+    content only. Returns both files."""
     from usdfight.synth import TAKE_SUFFIXES, generate_take, write_labels
 
     take = Path(output)
     if take.suffix.lower() not in TAKE_SUFFIXES:
         raise BadUsage(f"synth: {take}: the take must be written as "
                        f"{', '.join(TAKE_SUFFIXES)}")
-    _report(progress, f"{performer}, {seconds:g} s at {fps:g} fps, seed {seed}")
-    clip, segments = generate_take(performer, seconds, seed, fps)
+    _report(progress, f"{performer}{f' {clip} clip' if clip else ''}, {seconds:g} s at "
+                      f"{fps:g} fps, seed {seed}")
+    made, segments = generate_take(performer, seconds, seed, fps, clip_kind=clip)
     if take.suffix.lower() == ".bvh":
         from usdfight.motion.bvh import write_bvh
 
-        write_bvh(take, clip)
+        write_bvh(take, made)
     else:
         from usdfight.usd.skel import write_take
 
-        write_take(take, clip)
-    return [take, write_labels(take, clip, segments)]
+        write_take(take, made)
+    return [take, write_labels(take, made, segments)]
 
 
 # --- helpers ---------------------------------------------------------------------------

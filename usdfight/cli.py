@@ -188,7 +188,9 @@ def _add_ingest(sub) -> None:
                                    "table, and write one FightMotionLibrary layer (.usdc by "
                                    "default, .usda when -o ends in .usda).")
     p.add_argument("takes", nargs="+", metavar="TAKE",
-                   help="capture files of one performer (.bvh, .usd, .usda, .usdc)")
+                   help="capture files of one performer (.bvh, .usd, .usda, .usdc), folders "
+                        "of them or glob patterns ('clips/*.bvh'); any frame rates (resampled "
+                        "to the highest)")
     p.add_argument("--performer", required=True, help="who performed the takes")
     p.add_argument("-o", "--output", metavar="LIBRARY",
                    help="library layer to write (default: <first take>.library.usdc here)")
@@ -234,6 +236,9 @@ def _add_synth(sub) -> None:
     p.add_argument("--seconds", type=float, default=60.0, help="length of the take (default 60)")
     add_seed(p, "random seed (default 0)", default=0)
     p.add_argument("--fps", type=float, default=60.0, help="frames per second (default 60)")
+    p.add_argument("--clip", choices=("punches", "sidestep", "run"),
+                   help="a short studio-style clip of only punches or side steps (boxers, "
+                        "runner: side steps) or one run (runner) instead of a varied take")
     p.add_argument("-o", "--output", required=True, metavar="TAKE",
                    help="take file to write: .bvh, .usda, .usdc or .usd")
     add_quiet(p, "no progress lines on stderr")
@@ -243,7 +248,7 @@ def _add_synth(sub) -> None:
 def _run_synth(args: argparse.Namespace) -> int:
     progress = ProgressLines("synth", args.quiet)
     take, labels = api.synth(args.performer, args.output, seconds=args.seconds, seed=args.seed,
-                             fps=args.fps, progress=progress)
+                             fps=args.fps, clip=args.clip, progress=progress)
     progress.say(f"wrote {take} and {labels}")
     return EXIT_OK
 

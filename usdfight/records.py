@@ -22,7 +22,7 @@ ACTION_KINDS = ("attack", "defense", "transition", "reaction", "idle", "unknown"
 ATTACK_LABELS = ("jab", "straight", "hook", "uppercut", "frontKick", "roundKick")
 DEFENSE_LABELS = ("parry", "block", "duck", "swayBack", "slipLeft", "slipRight")
 TRANSITION_LABELS = ("guard", "stepForward", "stepBack", "stepLeft", "stepRight", "turnLeft",
-                     "turnRight", "run", "stop")
+                     "turnRight", "run", "stop", "blend")
 REACTION_LABELS = ("headSnap", "bodyHit", "stagger", "knockdown", "getUp")
 LABELS_BY_KIND = {
     "attack": ATTACK_LABELS,
@@ -104,6 +104,11 @@ class Action:
     """Index of the end pose node."""
     protect: tuple[float, float] = (0.0, 0.0)
     """Defenses: the interval (seconds from launch) during which the defense protects."""
+    blend_sources: tuple[str, str] = ("", "")
+    """Blended transitions (label ``blend``): names of the captured action whose end it
+    leaves and of the one whose start it enters; ``("", "")`` for captured actions."""
+    blend_seconds: float = 0.0
+    """Blended transitions: length of the blend, seconds; 0 for captured actions."""
 
     @property
     def frame_count(self) -> int:

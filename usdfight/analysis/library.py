@@ -10,12 +10,14 @@ from __future__ import annotations
 import logging
 from collections import Counter as Tally
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment
+from usdfight.analysis import bodyframe, classify, contacts, counters, graph, segment, transitions
 from usdfight.analysis.joints import detect_joints, upper_body
 from usdfight.errors import BadInput, EmptyLibrary
+from usdfight.motion.resample import resample
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import Clip
 from usdfight.records import Action, MotionLibrary, PoseNode
@@ -72,10 +74,11 @@ def build_library(clips: list[Clip], name: str, performer: str,
         if clip.skeleton.names != skeleton.names:
             raise BadInput(f"{clip.name}: its joints differ from {clips[0].name}'s; one library "
                            "holds one skeleton, ingest the takes into separate libraries")
-        if abs(clip.fps - clips[0].fps) > 1e-6:
-            raise BadInput(f"{clip.name}: {clip.fps} fps differs from {clips[0].name}'s "
-                           f"{clips[0].fps} fps; resample the takes to one frame rate")
-    fps = float(clips[0].fps)
+    # One library rate, the highest of the takes: slower takes are resampled up to it, so
+    # no take loses motion and every action plays at the rate the library records.
+    fps = max(float(clip.fps) for clip in clips)
+    source_rates = [float(clip.fps) for clip in clips]
+    clips = [resample(clip, fps) for clip in clips]
     # Footwork moves the legs between punches; the guard is judged on the upper body.
     upper = upper_body(skeleton, joints)
     say = progress or (lambda step, share: None)
@@ -83,11 +86,13 @@ def build_library(clips: list[Clip], name: str, performer: str,
     raw: list[tuple[int, int, int, classify.Classification]] = []
     take_reports = []
     feature_sets = []
+    sources: list[transitions.Source] = []
     for take_index, clip in enumerate(clips):
         say(f"take {take_index + 1}/{len(clips)}: forward kinematics",
             0.9 * take_index / len(clips))
         grot, gpos = clip.global_transforms()
-        gpos[..., 1] -= floor_level(gpos, joints.feet())
+        floor = floor_level(gpos, joints.feet())
+        gpos[..., 1] -= floor
         contact = contacts.foot_contacts(gpos, fps, joints)
         leg = contacts.leg_length(gpos, joints)
         heading = bodyframe.smooth_headings(bodyframe.headings(gpos, joints), fps)
@@ -99,6 +104,7 @@ def build_library(clips: list[Clip], name: str, performer: str,
         features = classify.take_features(gpos, heading, cut.energy, fps, joints, head_up,
                                           skeleton.names)
         feature_sets.append(features)
+        sources.append(transitions.Source(clip, features.gpos, features.heading, contact, floor))
         median = float(np.median(cut.energy))
         segments = cut.segments()
         say(f"take {take_index + 1}/{len(clips)}: classifying {len(segments)} segments",
@@ -115,7 +121,8 @@ def build_library(clips: list[Clip], name: str, performer: str,
                 share = (take_index + 0.5 + 0.5 * (number + 1) / len(segments)) / len(clips)
                 say(f"take {take_index + 1}/{len(clips)}: classified {number + 1} of "
                     f"{len(segments)} segments", 0.9 * share)
-        take_reports.append({"take": clip.name, "frames": clip.frame_count,
+        take_reports.append({"take": clip.name, "fps": source_rates[take_index],
+                             "frames": clip.frame_count,
                              "seconds": clip.duration, "segments": len(segments),
                              "cuts": cut.rule_counts(),
                              "cut_frames": [(int(f), r) for f, r in zip(cut.cuts, cut.rules)],
@@ -135,6 +142,19 @@ def build_library(clips: list[Clip], name: str, performer: str,
              for n in range(node_count)]
     starts, ends = labels[0::2], labels[1::2]
     new_starts, new_ends, keep, repair = graph.repair_graph(centres, starts, ends)
+    captured_inside = keep.copy()
+    say("blending transitions", 0.92)
+    blends = _blend_transitions(raw, sources, joints, fps, node_count, new_starts, new_ends,
+                                poses_arr)
+    if blends:
+        # The blends join the graph as edges; what still cannot be reached and left goes.
+        inside = graph.strongly_connected(
+            node_count, np.concatenate([new_starts, [b.start_node for b in blends]]),
+            np.concatenate([new_ends, [b.end_node for b in blends]]))
+        keep = inside[:len(raw)]
+        blends = [b for b, kept in zip(blends, inside[len(raw):]) if kept]
+        repair.trimmed = [int(e) for e in np.flatnonzero(~keep)]
+        repair.lscc_share_after = float(keep.mean()) if len(raw) else 1.0
 
     # Renumber nodes used by kept actions, in order of first use.
     used: dict[int, int] = {}
@@ -142,11 +162,16 @@ def build_library(clips: list[Clip], name: str, performer: str,
         if keep_it:
             used.setdefault(int(a), len(used))
             used.setdefault(int(b), len(used))
+    for made in blends:
+        used.setdefault(made.start_node, len(used))
+        used.setdefault(made.end_node, len(used))
     members = Tally(int(n) for n in labels)
     nodes = [PoseNode(f"n{new:03d}", centres[old].astype(float), members[old], radii[old])
              for old, new in sorted(used.items(), key=lambda item: item[1])]
 
     warnings = _lost_takes(clips, raw, keep, take_reports)
+    warnings += _blended_takes(clips, raw, keep, captured_inside, blends)
+    warnings += _no_fighting(clips, raw, keep)
     for warning in warnings:
         log.warning("%s", warning)
     if not any(keep):
@@ -157,9 +182,12 @@ def build_library(clips: list[Clip], name: str, performer: str,
                            "connect to theirs (a guard the performer returns to)")
 
     actions: list[Action] = []
-    for keep_it, (take_index, start, end, result), a, b in zip(keep, raw, new_starts, new_ends):
+    name_of: dict[int, str] = {}
+    for segment_index, (keep_it, (take_index, start, end, result), a, b) in enumerate(
+            zip(keep, raw, new_starts, new_ends)):
         if not keep_it:
             continue
+        name_of[segment_index] = f"a{len(actions):04d}"
         actions.append(Action(
             name=f"a{len(actions):04d}", take=take_index, start=start, end=end,
             kind=result.kind, label=result.label, height=result.height,
@@ -168,13 +196,23 @@ def build_library(clips: list[Clip], name: str, performer: str,
             impact_speed=result.impact_speed, root_delta=result.root_delta, turn=result.turn,
             confidence=result.confidence, start_node=used[int(a)], end_node=used[int(b)],
             protect=result.protect))
+    takes = list(clips)
+    for made in blends:
+        actions.append(Action(
+            name=f"a{len(actions):04d}", take=len(takes), start=0,
+            end=made.clip.frame_count - 1, kind="transition", label="blend",
+            root_delta=made.root_delta, turn=made.turn, confidence=1.0,
+            start_node=used[made.start_node], end_node=used[made.end_node],
+            blend_sources=(name_of.get(made.source, ""), name_of.get(made.target, "")),
+            blend_seconds=(made.clip.frame_count - 1) / fps))
+        takes.append(made.clip)
 
     say("matching attacks and defenses", 0.95)
     trajectories = _trajectories(actions, feature_sets, joints, skeleton)
     rows, counter_report = counters.match_counters(actions, trajectories, fps)
 
     library = MotionLibrary(name=name, performer=performer, skeleton=skeleton, joints=joints,
-                            takes=list(clips), actions=actions, nodes=nodes, counters=rows,
+                            takes=takes, actions=actions, nodes=nodes, counters=rows,
                             style_tags=tuple(style_tags), fps=fps, source=source)
     kept_radii = [node.rms_radius for node in nodes]
     report = {
@@ -189,12 +227,79 @@ def build_library(clips: list[Clip], name: str, performer: str,
         "lscc_share_after_repair": repair.lscc_share_after,
         "reattached": len(repair.reattached),
         "trimmed": len(repair.trimmed),
+        "blends": len(blends),
+        "blend_seconds": [round((b.clip.frame_count - 1) / fps, 4) for b in blends],
+        "fps": fps,
         "trimmed_segments": [(raw[i][0], raw[i][1], raw[i][2]) for i in repair.trimmed],
         "counters": counter_report,
         "warnings": warnings,
     }
     say("done", 1.0)
     return library, report
+
+
+@dataclass(frozen=True)
+class _Blend:
+    """A blended transition made for the graph, before it becomes an :class:`Action`."""
+
+    clip: Clip
+    source: int
+    target: int
+    start_node: int
+    end_node: int
+    root_delta: tuple[float, float, float]
+    turn: float
+
+
+def _blend_transitions(raw: list, sources: list[transitions.Source], joints, fps: float,
+                       node_count: int, starts: np.ndarray, ends: np.ndarray,
+                       poses: np.ndarray) -> list[_Blend]:
+    """The blended transitions the graph needs (:mod:`usdfight.analysis.transitions`)."""
+    if not raw:
+        return []
+    needed = transitions.needed_transitions(node_count, starts, ends, poses[0::2], poses[1::2])
+    made = []
+    for transition in needed:
+        take_a, _, frame_a, _ = raw[transition.source]
+        take_b, frame_b, _, _ = raw[transition.target]
+        frames = transitions.blend_frames(transition.cost, fps)
+        clip, _ = transitions.blend(
+            sources[take_a], frame_a, sources[take_b], frame_b, frames, joints,
+            name=f"blend_{sources[take_a].clip.name}_{frame_a}_{sources[take_b].clip.name}_"
+                 f"{frame_b}")
+        root_delta, turn = transitions.blend_motion_figures(clip, joints)
+        made.append(_Blend(clip, transition.source, transition.target,
+                           int(ends[transition.source]), int(starts[transition.target]),
+                           root_delta, turn))
+    return made
+
+
+def _blended_takes(clips: list[Clip], raw: list, keep, captured_inside,
+                   blends: list[_Blend]) -> list[str]:
+    """One warning per take kept only through blended transitions: none of its actions meets
+    the rest of the capture (the largest strongly connected component of captured actions)."""
+    warnings = []
+    for take_index, clip in enumerate(clips):
+        mine = [i for i, (take, _, _, _) in enumerate(raw) if take == take_index]
+        if not mine or any(captured_inside[i] for i in mine) or not any(keep[i] for i in mine):
+            continue
+        warnings.append(
+            f"{clip.name}: none of its {len(mine)} actions shares a pose with the rest of the "
+            f"capture; it is kept only through the {len(blends)} blended transitions (label "
+            "blend) made at ingest; for captured transitions, ingest it with takes that "
+            "return to its poses")
+    return warnings
+
+
+def _no_fighting(clips: list[Clip], raw: list, keep) -> list[str]:
+    """A warning when no attack and no defense is kept: the library can only move."""
+    kinds = {result.kind for (_, _, _, result), kept in zip(raw, keep) if kept}
+    if not any(keep) or kinds & {"attack", "defense"}:
+        return []
+    names = ", ".join(clip.name for clip in clips)
+    return [(f"{names}: no attack or defense among the {int(np.sum(keep))} kept actions: a "
+             "fighter using this library can only move (a Path Follower or a Runaway); ingest "
+             "these takes with the performer's fighting takes for a fighter that fights")]
 
 
 def _lost_takes(clips: list[Clip], raw: list, keep, take_reports: list[dict]) -> list[str]:
@@ -222,6 +327,8 @@ def _trajectories(actions: list[Action], feature_sets: list[classify.TakeFeature
     effector: dict[str, np.ndarray] = {}
     targets: dict[str, dict[str, np.ndarray]] = {}
     for action in actions:
+        if action.kind not in ("attack", "defense"):
+            continue
         features = feature_sets[action.take]
         gpos = features.gpos[action.start:action.end + 1]
         body = bodyframe.to_body_frame(gpos, gpos[0, joints.hips],
@@ -240,12 +347,13 @@ def _trajectories(actions: list[Action], feature_sets: list[classify.TakeFeature
 def summary_lines(report: dict) -> list[str]:
     """The ingest summary table (takes and cut rules, actions by kind and label, graph,
     counters) as text lines."""
-    lines = [f"{'take':<32} {'seconds':>8} {'actions':>8}  cuts by rule"]
+    lines = [f"{'take':<32} {'seconds':>8} {'fps':>6} {'actions':>8} {'kept':>5}  cuts by rule"]
     for take in report["takes"]:
         rules = ", ".join(f"{rule} {count}" for rule, count in take["cuts"].items()
                           if rule not in ("takeStart", "takeEnd"))
         lines.append(f"{str(take['take'])[:32]:<32} {take['seconds']:>8.1f} "
-                     f"{take['segments']:>8}  {rules}")
+                     f"{take.get('fps', report.get('fps', 0.0)):>6g} {take['segments']:>8} "
+                     f"{take.get('kept', take['segments']):>5}  {rules}")
     lines.append("")
     lines.append(f"{'kind':<12} {'actions':>8}  labels")
     for kind, count in report["by_kind"].items():
@@ -257,7 +365,9 @@ def summary_lines(report: dict) -> list[str]:
     lines.append(f"graph: {report['nodes']} pose nodes (largest radius "
                  f"{report['max_node_rms_m'] * 100:.1f} cm RMS), largest strongly connected "
                  f"component {report['lscc_share_before_repair']:.0%} of actions before repair; "
-                 f"{report['reattached']} edge ends re-attached, {report['trimmed']} trimmed")
+                 f"{report['reattached']} edge ends re-attached, {report.get('blends', 0)} "
+                 f"blended transitions added, {report['trimmed']} trimmed; "
+                 f"{report['lscc_share_after_repair']:.0%} of segments kept")
     counters_report = report["counters"]
     lines.append(f"counters: {counters_report['rows']} rows from {counters_report['attacks']} "
                  f"attacks x {counters_report['defenses']} defenses "

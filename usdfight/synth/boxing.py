@@ -41,7 +41,7 @@ foot first) or ``""``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -658,12 +658,18 @@ def _step_toward_home(scheduled: list[tuple[float, Act]], rng: np.random.Generat
 
 
 def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generator,
-            style: BoxerStyle | None = None) -> tuple[Performance, list[dict]]:
+            style: BoxerStyle | None = None,
+            only: tuple[str, ...] = ()) -> tuple[Performance, list[dict]]:
     """Author a boxing take: the per-frame targets and the label segments (frames).
 
-    ``style`` (when given) is used instead of ``STYLES[style_name]``.
+    ``style`` (when given) is used instead of ``STYLES[style_name]``; ``only`` (action maker
+    names such as ``jab`` or ``step:stepLeft``) restricts the take to those actions, drawn
+    with the style's weights (a short studio clip of punches or of side steps).
     """
     style = style if style is not None else STYLES[style_name]
+    if only:
+        style = replace(style, combo=0.0, weights={
+            name: style.weights.get(name.split(":")[0], 1.0) for name in only})
     author = _Author(style, rng)
     frames = max(2, round(seconds * fps))
     times = np.arange(frames) / fps
@@ -673,7 +679,7 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
     names = list(style.weights)
     weights = np.array([style.weights[n] for n in names], dtype=float)
     weights /= weights.sum()
-    coverage = _coverage_order(style, rng)
+    coverage = [] if only else _coverage_order(style, rng)
     scheduled: list[tuple[float, Act]] = []
     holds: list[tuple[float, float]] = []
     t = author.uniform(*style.hold)
@@ -689,7 +695,7 @@ def perform(style_name: str, seconds: float, fps: float, rng: np.random.Generato
             pick = str(rng.choice(names, p=weights))
             if pick in _PUNCHES and rng.random() < style.combo:
                 combo = [str(p) for p in rng.choice(_PUNCHES, size=int(rng.integers(1, 3)))]
-        if pick == "step":
+        if pick == "step" and not only:
             pick = "step:" + _step_toward_home(scheduled, rng)
         if pick.startswith("step:"):
             act = author.step(pick.split(":")[1])

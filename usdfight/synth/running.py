@@ -291,21 +291,31 @@ def _foot_tracks(schedule: _Schedule, frames: int) -> tuple[np.ndarray, ...]:
     return toes, yaw, pitch, contacts
 
 
-def perform(seconds: float, fps: float, rng: np.random.Generator) -> tuple[Performance, list[dict]]:
-    """Author a running take: per-frame targets and label segments (frames, inclusive)."""
+def perform(seconds: float, fps: float, rng: np.random.Generator,
+            only: str | None = None) -> tuple[Performance, list[dict]]:
+    """Author a running take: per-frame targets and label segments (frames, inclusive).
+
+    ``only`` (``"run"``, ``"turn"`` or ``"side"``) makes a short clip of that one movement
+    between two standing holds instead of the varied take.
+    """
     frames = max(2, round(seconds * fps))
     times = np.arange(frames) / fps
     total = times[-1]
     schedule = _Schedule(times, rng)
     t = schedule.hold(0.0, rng.uniform(0.4, 0.8))
-    order = ["run", "turn", "run", "side", "run"]
+    order = [only] if only else ["run", "turn", "run", "side", "run"]
     while t < total:
+        if only and not order:
+            break
         kind = order.pop(0) if order else str(rng.choice(["run", "run", "run", "turn", "side"]))
         need = {"run": 3.5, "turn": 1.0, "side": 1.6}[kind]
+        if only:  # a short clip: the one movement fills what the holds leave
+            need = min(need, max(total - t - 0.5, 0.8))
         if t + need + 0.5 > total:
             break
         if kind == "run":
-            t = schedule.run(t, min(rng.uniform(2.5, 6.0), total - t - 0.5))
+            t = schedule.run(t, min(rng.uniform(2.5, 6.0), total - t - 0.5) if not only
+                             else max(total - t - 0.9, 0.8))
         elif kind == "turn":
             t = schedule.turn(t)
         else:

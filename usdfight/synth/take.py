@@ -29,6 +29,15 @@ from usdfight.synth.body import (
 log = logging.getLogger(__name__)
 
 PERFORMERS = ("energetic", "tired", "runner")
+CLIPS = {
+    "punches": {"energetic": ("jab", "straight", "hook", "uppercut"),
+                "tired": ("jab", "straight", "hook", "uppercut")},
+    "sidestep": {"energetic": ("step:stepLeft", "step:stepRight"),
+                 "tired": ("step:stepLeft", "step:stepRight"), "runner": "side"},
+    "run": {"runner": "run"},
+}
+"""Short studio-style clips (``usdfight synth --clip``): per clip, the performers that can
+perform it and what they perform (boxing action makers, or the runner's movement)."""
 _LEG_COMFORT = 0.95 * sum(LEG_LENGTHS)
 """Hip-to-ankle distance the hips are lowered to keep, metres (legs never lock straight)."""
 
@@ -60,7 +69,8 @@ def _keep_legs_bent(performance: Performance, fps: float) -> None:
 
 
 def generate_take(performer: str, seconds: float, seed: int, fps: float = 60.0,
-                  style: boxing.BoxerStyle | None = None) -> tuple[Clip, list[dict]]:
+                  style: boxing.BoxerStyle | None = None,
+                  clip_kind: str | None = None) -> tuple[Clip, list[dict]]:
     """A seeded sample take: the clip (metres, Y up) and its label segments (frames inclusive).
 
     Each segment is ``{"start", "end", "kind", "label", "height", "direction", "effector",
@@ -72,17 +82,27 @@ def generate_take(performer: str, seconds: float, seed: int, fps: float = 60.0,
 
     ``style`` replaces a boxing performer's :data:`usdfight.synth.boxing.STYLES` entry (for
     experiments such as ``benchmarks/bench_tired.py``); the random stream stays the named
-    performer's.
+    performer's. ``clip_kind`` (a :data:`CLIPS` key) makes a short clip of only punches, only
+    side steps or one run, as studio libraries hold.
     """
     if performer not in PERFORMERS:
         raise BadUsage(f"unknown performer '{performer}'; choose one of {', '.join(PERFORMERS)}")
     if not seconds > 0 or not fps > 0:
         raise BadUsage(f"--seconds ({seconds}) and --fps ({fps}) must be positive")
+    only = None
+    if clip_kind is not None:
+        if clip_kind not in CLIPS:
+            raise BadUsage(f"unknown clip '{clip_kind}'; choose one of {', '.join(CLIPS)}")
+        if performer not in CLIPS[clip_kind]:
+            raise BadUsage(f"the {performer} performer has no {clip_kind} clip; use "
+                           f"{' or '.join(CLIPS[clip_kind])}")
+        only = CLIPS[clip_kind][performer]
     rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(performer.encode())])
     if performer == "runner":
-        performance, segments = running.perform(seconds, fps, rng)
+        performance, segments = running.perform(seconds, fps, rng, only=only)
     else:
-        performance, segments = boxing.perform(performer, seconds, fps, rng, style=style)
+        performance, segments = boxing.perform(performer, seconds, fps, rng, style=style,
+                                               only=only or ())
     _keep_legs_bent(performance, fps)
     clip = solve_clip(sample_skeleton(), performance, fps, name=f"{performer}_{seed}")
     clip.meta.update({"performer": performer, "seed": int(seed),

@@ -142,6 +142,11 @@ def write_library(path: str | os.PathLike, library: MotionLibrary,
         if 0 <= action.end_node < len(node_paths):
             prim.CreateRelationship("fight:endNode", custom=False).SetTargets(
                 [node_paths[action.end_node]])
+        if action.label == "blend":  # captured actions leave the blend properties out
+            prim.CreateRelationship("fight:blendSources", custom=False).SetTargets(
+                [action_paths[name] for name in action.blend_sources if name in action_paths])
+            _set(prim, "fight:blendSeconds", Sdf.ValueTypeNames.Float,
+                 float(action.blend_seconds))
 
     counters_path = root_path.AppendChild("Counters")
     stage.DefinePrim(counters_path, "Scope")
@@ -309,7 +314,16 @@ def _read_action(where: str, prim: Usd.Prim, take_of: dict[str, int], node_of: d
         turn=math.radians(float(attribute_value(prim, "fight:turn", 0.0))),
         confidence=float(attribute_value(prim, "fight:confidence", 1.0)),
         start_node=node("fight:startNode"), end_node=node("fight:endNode"),
-        protect=(float(protect[0]), float(protect[1])))
+        protect=(float(protect[0]), float(protect[1])),
+        blend_sources=_blend_sources(prim),
+        blend_seconds=float(attribute_value(prim, "fight:blendSeconds", 0.0)))
+
+
+def _blend_sources(prim: Usd.Prim) -> tuple[str, str]:
+    """Names of the two actions a blended transition joins, ``("", "")`` when none."""
+    names = [target.name for target in relationship_targets(prim, "fight:blendSources")]
+    names += ["", ""]
+    return (names[0], names[1])
 
 
 def _read_counter(where: str, prim: Usd.Prim, action_of_path: dict[str, str],
