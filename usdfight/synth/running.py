@@ -310,7 +310,7 @@ def perform(seconds: float, fps: float, rng: np.random.Generator,
         kind = order.pop(0) if order else str(rng.choice(["run", "run", "run", "turn", "side"]))
         need = {"run": 3.5, "turn": 1.0, "side": 1.6}[kind]
         if only:  # a short clip: the one movement fills what the holds leave
-            need = min(need, max(total - t - 0.5, 0.8))
+            need = min(need, max(total - t - 0.5 - 1e-6, 0.8))
         if t + need + 0.5 > total:
             break
         if kind == "run":
