@@ -141,3 +141,21 @@ def test_blends_are_continuous_and_keep_the_feet_planted(folder):
         fastest = max(np.linalg.norm(np.diff(g, axis=0), axis=-1).max() * library.fps
                       for g in (source, target))
         assert step <= fastest * 1.05
+
+
+def test_only_the_transitions_the_graph_needs_are_added_cheapest_first():
+    from usdfight.analysis.transitions import needed_transitions
+
+    rng = np.random.default_rng(0)
+    poses = rng.normal(size=(6, 4, 3))
+    # A cycle 0 -> 1 -> 0 needs nothing.
+    assert needed_transitions(2, np.array([0, 1]), np.array([1, 0]), poses[:2], poses[:2]) == []
+    # A cycle 0 <-> 1 and a chain 2 -> 3: one transition into the chain, one out of it.
+    starts, ends = np.array([0, 1, 2]), np.array([1, 0, 3])
+    start_poses = poses[:3]
+    end_poses = poses[3:6].copy()
+    end_poses[2] = start_poses[0] + 0.01  # the chain's end is near action 0's start
+    added = needed_transitions(4, starts, ends, start_poses, end_poses)
+    assert len(added) == 2
+    assert (added[0].source, added[0].target) == (2, 0)  # the cheap way back first
+    assert added[1].target == 2 and added[1].source in (0, 1)

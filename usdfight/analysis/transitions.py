@@ -52,8 +52,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.spatial.distance import cdist
 
-from usdfight.analysis import bodyframe, graph
+from usdfight.analysis import bodyframe
 from usdfight.motion.rotations import quat_apply, quat_from_yaw, quat_inv, quat_mul, quat_slerp
 from usdfight.motion.skeleton import Clip, fk
 from usdfight.records import JointMap
@@ -173,13 +174,11 @@ def needed_transitions(node_count: int, starts: np.ndarray, ends: np.ndarray,
     return added
 
 
-def _pose_costs(a: np.ndarray, b: np.ndarray, chunk: int = 256) -> np.ndarray:
-    """``(A, B)`` RMS joint distances between poses ``a`` ``(A, J, 3)`` and ``b`` ``(B, J, 3)``."""
-    out = np.empty((a.shape[0], b.shape[0]))
-    for first in range(0, a.shape[0], chunk):
-        block = a[first:first + chunk]
-        out[first:first + chunk] = graph.rms_distance(block[:, None], b[None, :])
-    return out
+def _pose_costs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(A, B)`` RMS joint distances between poses ``a`` ``(A, J, 3)`` and ``b`` ``(B, J, 3)``
+    (:func:`usdfight.analysis.graph.rms_distance`, as a Euclidean distance of flat poses)."""
+    joints = a.shape[1]
+    return cdist(a.reshape(a.shape[0], -1), b.reshape(b.shape[0], -1)) / np.sqrt(joints)
 
 
 def _floor_alignment(a: Source, frame_a: int, b: Source, frame_b: int, joints: JointMap,
