@@ -11,7 +11,8 @@ be both reached and left forever. Its share of the actions is reported **before*
 Repair: an edge outside the LSCC whose start or end node lies within :data:`REPAIR_RMS_M` of
 an LSCC node is re-attached to that node (a near miss: playback blends the pose gap over
 :data:`BLEND_SECONDS`); what still cannot be reached and left is trimmed. Both lists are
-reported.
+reported. Ingest then adds blended transitions where the repair leaves actions out
+(:mod:`usdfight.analysis.transitions`) and trims only what those cannot join.
 """
 
 from __future__ import annotations

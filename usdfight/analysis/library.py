@@ -1,6 +1,7 @@
 """From takes to a motion library: segment, classify, cluster poses, repair, match counters.
 
-:func:`build_library` is the whole of ``usdfight ingest`` short of file I/O: it reads only
+:func:`build_library` is the whole of ``usdfight ingest`` short of file I/O (takes of any
+frame rates, resampled to one; blended transitions where clips do not meet): it reads only
 the clips' arrays (never labels or answer sheets) and returns a
 :class:`usdfight.records.MotionLibrary` plus a report dict the command line prints.
 """
@@ -61,9 +62,15 @@ def build_library(clips: list[Clip], name: str, performer: str,
                   source: str = "") -> tuple[MotionLibrary, dict]:
     """Analyse ``clips`` (one performer, one skeleton, metres, Y up) into a motion library.
 
-    Returns the library and a report: per take the cut rules used, actions by kind and
-    label, the graph's size and LSCC share before and after repair, re-attachments and
-    trims, the largest node radius, and the counter matching figures.
+    Takes of different frame rates are resampled to the highest of them, the library's rate.
+    After the graph's repair (re-attachment), blended transitions join what still cannot be
+    reached and left (:mod:`usdfight.analysis.transitions`); they are appended to the actions
+    (kind ``transition``, label ``blend``) with their motions as extra takes.
+
+    Returns the library and a report: per take its frame rate, the cut rules used and how
+    many of its segments were kept, actions by kind and label, the graph's size and LSCC
+    share before repair, the share of segments kept after it, re-attachments, blends and
+    trims, the largest node radius, the counter matching figures and the warnings.
     """
     if not clips:
         raise BadInput("no takes given; pass at least one BVH or USD take")
