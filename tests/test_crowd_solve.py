@@ -51,8 +51,9 @@ def tiny_library(name: str = "/Libraries/tiny") -> records.MotionLibrary:
 
 def walk_in_solver(fighters, libraries, frame_count, fps, seed, budget_nodes=None,
                    initial_states=None, search_frames=None, outcome_seed=None, time_offset=0.0,
-                   cache=None):
-    """Kinematic stand-in for solve_bout: walk to 1 m of the nearest opponent, face it,
+                   cache=None, obstacles=None):
+    """Kinematic stand-in for solve_bout (it ignores ``obstacles``, the bodies of other
+    groups): walk to 1 m of the nearest opponent, face it,
     launch a 'jab' every half second of its own clock, hit when within 1.2 m. Like the
     planner it continues ``initial_states`` (the jab clock, carried as ``frames_elapsed``, and
     the damage totals) and reports ``stats["end_states"]``."""
