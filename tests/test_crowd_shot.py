@@ -136,3 +136,61 @@ def test_an_unreachable_scheduler_is_a_clear_error(crowd_shot, tmp_path, capsys)
                          "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "no Dask scheduler answers there" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _solve_process(shot, out, *extra) -> subprocess.Popen:
+    """A real `usdfight solve` on two workers as its own process."""
+    argv = [sys.executable, "-c", _SCRIPT, "solve", str(shot), "-o", str(out), "--quiet",
+            "--no-physics", "--workers", "2", *extra]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(REPO)})
+
+
+def _pool_workers(psutil, process: subprocess.Popen, count: int = 2) -> list:
+    """The pool workers of a solve (children of its forkserver), once ``count`` are up."""
+    import time
+
+    parent = psutil.Process(process.pid)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            workers = [p for p in parent.children(recursive=True)
+                       if p.parent() is not None and p.parent().pid != parent.pid]
+        except psutil.NoSuchProcess:
+            workers = []
+        if len(workers) >= count:
+            return workers
+        time.sleep(0.02)
+    raise AssertionError("the solve started no pool workers")
+
+
+def _all_gone(psutil, processes, timeout: float = 5.0) -> bool:
+    _, alive = psutil.wait_procs(processes, timeout=timeout)
+    return not [p for p in alive if p.status() != psutil.STATUS_ZOMBIE]
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signalled_solve_leaves_no_process_behind(crowd_shot, tmp_path, signum, code):
+    psutil = pytest.importorskip("psutil")
+    process = _solve_process(crowd_shot, tmp_path / "out" / "brawl_solved.usda")
+    workers = _pool_workers(psutil, process)
+    tree = psutil.Process(process.pid).children(recursive=True)  # forkserver, tracker too
+    process.send_signal(signum)  # to the solve alone, not its process group
+    _, err = process.communicate(timeout=30)  # returns once no process holds the pipes
+    assert process.returncode == code
+    assert "--resume" in err and len(err.strip().splitlines()) == 1
+    assert workers and _all_gone(psutil, tree)
+
+
+def test_a_pool_worker_killed_with_sigkill_is_replaced_and_the_bytes_match(crowd_shot,
+                                                                          reference, tmp_path):
+    psutil = pytest.importorskip("psutil")
+    out = _beside(tmp_path, "worker_killed")
+    process = _solve_process(crowd_shot, out)
+    victim = _pool_workers(psutil, process)[0]
+    victim.send_signal(signal.SIGKILL)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 0, err
+    assert "signal 9" in err  # the pool says which worker died and what it did about it
+    solved = {p.name: p.read_bytes() for p in sorted(out.parent.iterdir()) if p.is_file()}
+    assert solved == reference

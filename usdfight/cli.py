@@ -2,7 +2,10 @@
 
 Exit codes (DESIGN.md): 0 success; 1 ``validate`` found problems; 2 bad input or usage (one
 line on stderr naming the file, line or prim and the fix, nothing written); 3 an internal
-error (one line asking to rerun with ``--debug``); 130 interrupted.
+error (one line asking to rerun with ``--debug``); 4 a required beat not met; 5 crowd workers
+kept dying (finished windows kept, rerun with ``--resume``); 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM). SIGTERM is turned into :class:`~usdfight.errors.Terminated` while a
+verb runs, so pools, locks and temporary files are cleaned up on the way out.
 
 Each verb is a pair of functions, ``_add_<verb>(subparsers)`` (which ends with
 ``parser.set_defaults(run=_run_<verb>)``) and ``_run_<verb>(args) -> int``; the ``_add_``
@@ -13,21 +16,27 @@ pipeline lives), and prints; options several verbs share are in :mod:`usdfight.c
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
+import threading
 import traceback
+from collections.abc import Iterator
 
 import usdfight
 from usdfight import api
 from usdfight.cli_options import ProgressLines, add_frames, add_json, add_quiet, add_seed
-from usdfight.errors import BadUsage, UsdFightError
+from usdfight.errors import BadUsage, Terminated, UsdFightError
 
 EXIT_OK = 0
 EXIT_PROBLEMS = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_WORKERS_DIED = 5
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -389,6 +398,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_terminated(signum, _frame) -> None:
+    raise Terminated(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While a verb runs, SIGTERM raises :class:`Terminated` (the main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     argv = sys.argv[1:] if argv is None else argv
@@ -401,15 +427,29 @@ def main(argv: list[str] | None = None) -> int:
         if not args.verb:
             parser.print_help()
             return EXIT_OK
-        return int(args.run(args) or 0)
+        with _sigterm_raises():
+            return int(args.run(args) or 0)
     except UsdFightError as exc:
         if debug:
             traceback.print_exc()
         print(f"usdfight: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Terminated:
+        print("usdfight: terminated (SIGTERM); a crowd solve keeps its finished windows: "
+              "rerun with --resume", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
-        print("usdfight: interrupted", file=sys.stderr)
+        print("usdfight: interrupted; a crowd solve keeps its finished windows: rerun with "
+              "--resume", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:
+        # the system refused a file operation (a folder that vanished, a lock that cannot
+        # be made): the path and the error, not a traceback
+        if debug:
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"usdfight: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
     except Exception as exc:  # noqa: BLE001 - the last line of defence

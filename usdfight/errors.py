@@ -52,3 +52,30 @@ class SearchTooLarge(BadInput):
 
 class MissingExtra(BadInput):
     """An optional feature needs a package extra that is not installed."""
+
+
+class WriteFailed(UsdFightError):
+    """A result or work file could not be written (no space, permission denied, a read-only
+    mount, a parent that is a file); the message names the path and the system's error."""
+
+
+class FolderLocked(UsdFightError):
+    """Another solve holds the output folder's lock; the message names its host and process."""
+
+
+class InputsChanged(BadInput):
+    """A library, style, shot or setting changed since the farm plan or the work folder was
+    made; the message names what changed."""
+
+
+class WorkersKeptDying(UsdFightError):
+    """A crowd worker died on every try of one group (signal 9 is most often the
+    out-of-memory killer); finished windows are kept for ``--resume``."""
+
+    exit_code = 5
+
+
+class Terminated(KeyboardInterrupt):
+    """The process received SIGTERM (preemption, a farm stopping the job): raised by the
+    command line's handler so every pool, lock and temporary file is cleaned up on the way
+    out (exit 143)."""

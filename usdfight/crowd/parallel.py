@@ -5,9 +5,11 @@ and returns the pieces in task order, whatever ran them, so the result never dep
 backend or the worker count:
 
 - ``workers=1``: one after the other in this process;
-- ``workers=N`` (``0`` means every core): a ``ProcessPoolExecutor`` whose workers receive
-  the motion libraries once, at start-up, and then only tasks (records and arrays, never a
-  ``Usd.Stage``); the largest groups are submitted first so the cores stay busy;
+- ``workers=N`` (``0`` means every core): a :class:`~usdfight.crowd.pool.WorkerPool` whose
+  workers receive the motion libraries once, at start-up, and then only tasks (records and
+  arrays, never a ``Usd.Stage``); the largest groups are submitted first so the cores stay
+  busy; a worker that dies is replaced and its group solved again (``pool.TASK_TRIES``),
+  and no worker outlives the runner;
 - ``scheduler="tcp://host:port"``: the same tasks on a Dask distributed cluster (the
   ``dist`` extra: ``pip install 'usdfight[dist]'``); the libraries are scattered to every
   worker once. On a SLURM, PBS, SGE or LSF farm, ``dask-jobqueue`` starts the workers as
@@ -18,32 +20,38 @@ backend or the worker count:
       cluster.scale(jobs=10)
       print(cluster.scheduler_address)        # pass it to usdfight solve --scheduler
 
-  Every worker needs usdfight installed; the libraries travel from the client.
+  Every worker needs usdfight installed; the libraries travel from the client. The
+  scheduler retries the tasks of a lost worker on another up to :data:`DASK_ALLOWED_FAILURES`
+  times (its ``allowed-failures``, set on the scheduler when the runner connects); a task
+  that keeps losing its worker (Dask's ``KilledWorker``) is
+  :class:`~usdfight.errors.WorkersKeptDying`, exit code 5.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING
 
 from usdfight import records
 from usdfight.crowd.pieces import GroupPiece, GroupTask, Solver, solve_group
-from usdfight.errors import BadInput, BadUsage, MissingExtra
+from usdfight.errors import BadInput, BadUsage, MissingExtra, WorkersKeptDying
 
 if TYPE_CHECKING:
     from usdfight.plan.cache import PlannerCache
 
 log = logging.getLogger(__name__)
 
-_WORKER_LIBRARIES: dict[str, records.MotionLibrary] = {}
-_WORKER_SOLVER: Solver | None = None
+DASK_ALLOWED_FAILURES = 3
+"""How many times the Dask scheduler may lose a worker running one task before it gives up
+on the task (``distributed.scheduler.allowed-failures``; 3 is also Dask's default, set here
+so a cluster configured lower still retries)."""
+
 _WORKER_CACHE: PlannerCache | None = None
-"""The planner cache of this worker process (pool or Dask), made by its first task: it lives
-as long as the process, so every group the worker solves reuses the action tables and
-counter matrices of the crowd's few libraries."""
+"""The planner cache of this Dask worker process, made by its first task: it lives as long
+as the process, so every group the worker solves reuses the action tables and counter
+matrices of the crowd's few libraries."""
 
 
 def resolve_workers(workers: int) -> int:
@@ -58,26 +66,14 @@ def resolve_workers(workers: int) -> int:
     return workers
 
 
-def _init_worker(libraries: dict[str, records.MotionLibrary], solver: Solver | None) -> None:
-    """Process-pool initializer: keep the libraries and the solver for every task."""
-    global _WORKER_LIBRARIES, _WORKER_SOLVER
-    _WORKER_LIBRARIES = libraries
-    _WORKER_SOLVER = solver
-
-
 def _worker_cache() -> PlannerCache:
-    """This worker process's planner cache (:data:`_WORKER_CACHE`)."""
+    """This Dask worker process's planner cache (:data:`_WORKER_CACHE`)."""
     global _WORKER_CACHE
     from usdfight.plan.cache import PlannerCache
 
     if _WORKER_CACHE is None:
         _WORKER_CACHE = PlannerCache()
     return _WORKER_CACHE
-
-
-def _solve_in_worker(task: GroupTask) -> GroupPiece:
-    """Solve one task with the libraries the initializer left in this process."""
-    return solve_group(task, _WORKER_LIBRARIES, _WORKER_SOLVER, _worker_cache())
 
 
 def _solve_on_dask(task: GroupTask, libraries: dict[str, records.MotionLibrary],
@@ -104,9 +100,10 @@ class TaskRunner:
         self.solver = solver
         self.cache = PlannerCache()
         """The planner cache of the groups this process solves (the serial backend)."""
-        self._pool: ProcessPoolExecutor | None = None
+        self._pool = None
         self._client = None
         self._libraries_future = None
+        self._futures: list = []
 
     @property
     def backend(self) -> str:
@@ -132,37 +129,63 @@ class TaskRunner:
                 raise BadInput(f"--scheduler {self.scheduler}: no Dask scheduler answers there "
                                f"({type(exc).__name__}); start one ('dask scheduler', or "
                                "dask-jobqueue on a farm) or fix the address") from exc
+            with contextlib.suppress(Exception):  # a scheduler that refuses keeps its own
+                self._client.run_on_scheduler(_allow_failures, DASK_ALLOWED_FAILURES)
             self._libraries_future = self._client.scatter(self.libraries, broadcast=True)
         elif self.workers > 1:
-            # forkserver, not fork: the parent may hold pxr's worker threads; the server
-            # imports the solver once and forks every worker from it.
-            methods = multiprocessing.get_all_start_methods()
-            context = multiprocessing.get_context("forkserver" if "forkserver" in methods
-                                                  else "spawn")
-            if context.get_start_method() == "forkserver":
-                context.set_forkserver_preload(["usdfight.crowd.pieces", "usdfight.plan"])
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=context,
-                                             initializer=_init_worker,
-                                             initargs=(self.libraries, self.solver))
+            from usdfight.crowd.pool import WorkerPool
+
+            self._pool = WorkerPool(self.libraries, self.workers, self.solver)
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, exc_type, *_rest) -> None:
+        self.close(orderly=exc_type is None)
+
+    def close(self, orderly: bool = True) -> None:
+        """End the pool's workers (at once unless ``orderly``) or leave the Dask cluster
+        (cancelling this runner's tasks on it); safe to call twice."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+            pool, self._pool = self._pool, None
+            pool.close(orderly=orderly)
         if self._client is not None:
-            self._client.close()
-            self._client = None
+            client, self._client = self._client, None
+            if self._futures and not orderly:
+                with contextlib.suppress(Exception):
+                    client.cancel(self._futures)
+            client.close()
+        self._futures = []
 
     def run(self, tasks: list[GroupTask]) -> list[GroupPiece]:
         """The pieces of ``tasks``, in task order."""
+        order = sorted(range(len(tasks)), key=lambda i: _task_cost(tasks[i]))
         if self._client is not None:
-            order = sorted(range(len(tasks)), key=lambda i: _task_cost(tasks[i]))
-            futures = {i: self._client.submit(_solve_on_dask, tasks[i], self._libraries_future,
-                                              self.solver, pure=False) for i in order}
-            return [futures[i].result() for i in range(len(tasks))]
+            return self._run_on_dask(tasks, order)
         if self._pool is not None:
-            order = sorted(range(len(tasks)), key=lambda i: _task_cost(tasks[i]))
-            futures = {i: self._pool.submit(_solve_in_worker, tasks[i]) for i in order}
-            return [futures[i].result() for i in range(len(tasks))]
+            return self._pool.run(tasks, order)
         return [solve_group(task, self.libraries, self.solver, self.cache) for task in tasks]
+
+    def _run_on_dask(self, tasks: list[GroupTask], order: list[int]) -> list[GroupPiece]:
+        from distributed import KilledWorker
+
+        futures = {i: self._client.submit(_solve_on_dask, tasks[i], self._libraries_future,
+                                          self.solver, pure=False) for i in order}
+        self._futures = list(futures.values())
+        pieces = []
+        for i in range(len(tasks)):
+            try:
+                pieces.append(futures[i].result())
+            except KilledWorker as exc:
+                task = tasks[i]
+                raise WorkersKeptDying(
+                    f"window {task.window.index} (frames {task.window.start}.."
+                    f"{task.window.stop}), group {', '.join(task.members)}: the Dask workers "
+                    f"running it died {DASK_ALLOWED_FAILURES + 1} times (often out of memory: "
+                    "give the workers more, or fewer threads each); finished windows are "
+                    "kept: rerun with --resume") from exc
+        self._futures = []
+        return pieces
+
+
+def _allow_failures(count: int, dask_scheduler=None) -> None:
+    """On the Dask scheduler: retry a task whose worker died up to ``count`` times."""
+    dask_scheduler.allowed_failures = count
