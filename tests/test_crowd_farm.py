@@ -30,7 +30,7 @@ def _plan(tmp_path, shards: int = 2) -> dict:
     output = str(tmp_path / "out" / "brawl_solved.usda")
     document = plan_tasks(brawl(), LIBRARIES, SETTINGS, shards, "/shots/brawl.usda", output,
                           ["--seed", "5"])
-    WorkFolder(document["work_dir"], document["fingerprint"]).start(
+    WorkFolder(document["work_dir"], document["fingerprint"], document["fingerprint_parts"]).start(
         fresh=True, extra={"shards": shards})
     return document
 

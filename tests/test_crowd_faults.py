@@ -7,6 +7,8 @@ tests/test_crowd_shot.py sends real signals to real `usdfight solve` processes."
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import os
 import signal
@@ -141,3 +143,114 @@ def test_a_lost_dask_worker_is_retried_by_the_scheduler_and_gives_the_same_resul
     assert len(list(tmp_path.glob("death*"))) == 1
     assert allowed == DASK_ALLOWED_FAILURES
     _same(on_dask, _solve())
+
+
+# --- work files verified ----------------------------------------------------------------
+
+def _half_done(work: Path) -> None:
+    """A solve interrupted after windows 0 and 1 (their files and manifest kept)."""
+    with pytest.raises(KeyboardInterrupt):
+        _solve(work_dir=work, progress=_stop_after_window_1)
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[:300])
+
+
+def _corrupt(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 16] = bytes(16)  # same size, zeroes in the middle of an array
+    path.write_bytes(bytes(data))
+
+
+def _foreign(path: Path) -> None:
+    """Window 1's file of another solve (seed 6) copied over this one's."""
+    other = path.parent.parent / "other"
+    settings = dataclasses.replace(SETTINGS, seed=6)
+    solve_crowd(brawl(), {"/Libraries/tiny": tiny_library()}, settings, solver=walk_in_solver,
+                work_dir=other, keep_work=True)
+    path.write_bytes((other / path.name).read_bytes())
+    manifest = json.loads((path.parent / "manifest.json").read_text())
+    del manifest["files"][path.name]  # as if killed between the file and the manifest
+    (path.parent / "manifest.json").write_text(json.dumps(manifest))
+
+
+@pytest.mark.parametrize("damage, says", [
+    (Path.unlink, "is missing"),
+    (_truncate, "is truncated"),
+    (_corrupt, "is corrupted"),
+    (_foreign, "is from another solve"),
+])
+def test_a_damaged_work_file_is_named_and_its_window_solved_again(tmp_path, caplog, damage,
+                                                                  says):
+    work = tmp_path / "work"
+    _half_done(work)
+    damage(work / "w0001.npz")
+    windows = []
+    with caplog.at_level(logging.WARNING, logger="usdfight.crowd.solve"):
+        resumed = _solve(work_dir=work, resume=True,
+                         progress=lambda p: windows.append((p.window, p.resumed)))
+    assert windows == [(0, True), (1, False), (2, False), (3, False)]
+    warnings = [r.message for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1
+    assert "w0001.npz" in warnings[0] and says in warnings[0]
+    assert "solving window 1 again" in warnings[0]
+    _same(resumed, _solve())
+
+
+@pytest.mark.parametrize("manifest", [b"{ half a manif", b"\xff\xfe\x00", b"[1, 2]"])
+def test_an_unreadable_manifest_is_a_warning_and_a_fresh_start(tmp_path, caplog, manifest):
+    work = tmp_path / "work"
+    _half_done(work)
+    (work / "manifest.json").write_bytes(manifest)
+    windows = []
+    with caplog.at_level(logging.WARNING, logger="usdfight.crowd.solve"):
+        resumed = _solve(work_dir=work, resume=True, progress=lambda p: windows.append(p.resumed))
+    assert windows == [False] * 4
+    assert any("manifest.json cannot be read" in r.message and "starting over" in r.message
+               for r in caplog.records)
+    _same(resumed, _solve())
+
+
+def test_a_damaged_shard_file_is_named_and_its_window_solved_again(tmp_path, caplog):
+    from test_crowd_farm import LIBRARIES, _plan
+
+    from usdfight.crowd.tasks import run_task
+
+    document = _plan(tmp_path, shards=2)
+    for task in document["tasks"][:2]:  # window 0
+        run_task(task["id"], brawl(), LIBRARIES, SETTINGS, document["work_dir"],
+                 solver=walk_in_solver)
+    _truncate(Path(document["work_dir"]) / "w0000.s01.npz")
+    windows = []
+    with caplog.at_level(logging.WARNING, logger="usdfight.crowd.solve"):
+        finished = solve_crowd(brawl(), LIBRARIES, SETTINGS, solver=walk_in_solver,
+                               work_dir=document["work_dir"], resume=True,
+                               progress=lambda p: windows.append(p.resumed))
+    assert windows == [False] * 4
+    assert any("w0000.s01.npz is truncated" in r.message for r in caplog.records)
+    _same(finished, _solve())
+
+
+# --- inputs changed during a farm run ---------------------------------------------------
+
+def test_a_task_refuses_a_library_or_style_changed_since_plan_tasks_naming_it(tmp_path):
+    from test_crowd_farm import LIBRARIES, _plan
+
+    from usdfight import records
+    from usdfight.crowd.tasks import run_task
+    from usdfight.errors import InputsChanged
+
+    document = _plan(tmp_path, shards=1)
+    library = LIBRARIES["/Libraries/tiny"]
+    edited = {"/Libraries/tiny": dataclasses.replace(
+        library, actions=[dataclasses.replace(library.actions[0], label="guard")])}
+    with pytest.raises(InputsChanged, match=r"library /Libraries/tiny changed .*plan-tasks"):
+        run_task("w0000s00", brawl(), edited, SETTINGS, document["work_dir"],
+                 solver=walk_in_solver)
+    restyled = [dataclasses.replace(f, style=records.Style("s", w_r=3.0)) for f in brawl()]
+    with pytest.raises(InputsChanged, match=r"style s changed"):
+        run_task("w0000s00", restyled, LIBRARIES, SETTINGS, document["work_dir"],
+                 solver=walk_in_solver)
+    assert not list(Path(document["work_dir"]).glob("*.npz"))

@@ -194,3 +194,30 @@ def test_a_pool_worker_killed_with_sigkill_is_replaced_and_the_bytes_match(crowd
     assert "signal 9" in err  # the pool says which worker died and what it did about it
     solved = {p.name: p.read_bytes() for p in sorted(out.parent.iterdir()) if p.is_file()}
     assert solved == reference
+
+
+def test_a_library_edited_between_plan_tasks_and_a_task_is_refused_naming_it(crowd_shot,
+                                                                            tmp_path, capsys):
+    import shutil
+
+    from pxr import Sdf
+
+    library = tmp_path / "energetic.usdc"
+    shutil.copy(crowd_shot.parent / "energetic.usdc", library)
+    layouts = _layouts()
+    shot = layouts.author_crowd_shot(tmp_path / "brawl.usda",
+                                     layouts.brawl_layout(6, ["Energetic"], seed=3),
+                                     {"Energetic": library}, REPO / "stages" / "styles.usda",
+                                     seconds=2.0, fps=24.0, regroup_interval=1.0, depth=1,
+                                     seed=9)
+    tasks_json = tmp_path / "tasks.json"
+    assert cli.main(["plan-tasks", str(shot), "-o", str(tasks_json), "--shards", "1",
+                     "--no-physics", "--quiet"]) == 0
+    layer = Sdf.Layer.FindOrOpen(str(library))
+    layer.customLayerData = {"edited": "after plan-tasks"}
+    assert layer.Save()
+    task = json.loads(tasks_json.read_text())["tasks"][0]
+    assert cli.main([*task["command"][1:], "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "energetic.usdc changed" in err[0] and "plan-tasks" in err[0]
+    assert not list((tmp_path / "brawl_solved.work").glob("*.npz"))

@@ -11,9 +11,11 @@ back exactly the floats they wrote.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
 import json
 import logging
+import zipfile
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,7 +27,7 @@ import numpy as np
 from usdfight import records
 from usdfight.crowd.windows import Window, floor_state, join_to_previous
 from usdfight.errors import EmptyLibrary, UnreadableFile
-from usdfight.fileio import atomic_path
+from usdfight.fileio import atomic_write_bytes
 from usdfight.motion.floor import place_on_floor
 
 if TYPE_CHECKING:
@@ -239,8 +241,9 @@ def _jsonable(value):
     raise TypeError(f"cannot store {type(value).__name__} in a crowd work file")
 
 
-def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None = None) -> None:
-    """Write ``pieces`` to one ``.npz`` file atomically (arrays plus a JSON document)."""
+def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None = None) -> str:
+    """Write ``pieces`` to one ``.npz`` file atomically (arrays plus a JSON document);
+    returns the SHA-256 of the bytes written (a work folder's manifest records it)."""
     arrays: dict[str, np.ndarray] = {}
     meta_pieces = []
     for p, piece in enumerate(pieces):
@@ -264,8 +267,9 @@ def save_pieces(target: str | Path, pieces: list[GroupPiece], extra: dict | None
     arrays["meta"] = np.array(json.dumps(document, sort_keys=True, default=_jsonable))
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
-    with atomic_path(target, suffix=".npz") as temp, open(temp, "wb") as handle:
-        handle.write(buffer.getvalue())
+    data = buffer.getvalue()
+    atomic_write_bytes(target, data)
+    return hashlib.sha256(data).hexdigest()
 
 
 def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
@@ -274,7 +278,7 @@ def load_pieces(source: str | Path) -> tuple[list[GroupPiece], dict]:
         with np.load(source, allow_pickle=False) as data:
             document = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in data.files if name != "meta"}
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise UnreadableFile(f"{source}: not a usdfight crowd work file ({exc}); delete the "
                              "work folder and solve again") from exc
     pieces = []

@@ -161,7 +161,19 @@ class WorkerPool:
         process = self._context.Process(target=_worker_main, name="usdfight-worker",
                                         args=(child, self._alive_r, self.libraries, self.solver),
                                         daemon=True)
-        process.start()
+        # a signal arriving while the worker's data is half sent would leave the new
+        # process to die on a truncated pickle, traceback and all: hold SIGINT and SIGTERM
+        # until the start is complete (their handlers run right after)
+        held = {signal.SIGINT, signal.SIGTERM}
+        blocked = hasattr(signal, "pthread_sigmask") and \
+            threading.current_thread() is threading.main_thread()
+        if blocked:
+            previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+        try:
+            process.start()
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
         child.close()
         return _Worker(process, parent)
 

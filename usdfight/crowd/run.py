@@ -14,6 +14,7 @@ written (:func:`finished`). Nothing here prints or imports ``pxr``.
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -56,9 +57,21 @@ def settings_from_setup(setup: records.ShotSetup) -> CrowdSettings:
 
 
 def salt_of(setup: records.ShotSetup) -> str:
-    """What besides the records makes a work folder belong to one solve: the input hash and
-    the frame range."""
-    return f"{setup.input_hash}:{setup.start!r}:{setup.end!r}"
+    """What besides the records and the input files (:func:`input_files_of`, which the
+    fingerprint holds one by one) makes a work folder belong to one solve: the frame range."""
+    return f"{setup.start!r}:{setup.end!r}"
+
+
+def input_files_of(setup: records.ShotSetup) -> dict[str, str]:
+    """Each input layer of the shot (the shot, its styles and libraries) to the SHA-256 of
+    its bytes: a change since a plan or a work folder was made is named by file."""
+    out = {}
+    for name in setup.input_files:
+        try:
+            out[str(name)] = hashlib.sha256(Path(name).read_bytes()).hexdigest()
+        except OSError:
+            out[str(name)] = "unreadable"
+    return out
 
 
 def workers_for(setup: records.ShotSetup, workers: int | None) -> int:
@@ -76,7 +89,7 @@ def solve_shot(setup: records.ShotSetup, output: str | Path, *, workers: int | N
     return solve_crowd(setup.fighters, setup.libraries, settings_from_setup(setup),
                        work_dir=work_folder_for(output), workers=workers_for(setup, workers),
                        scheduler=scheduler, resume=resume, progress=progress, solver=solver,
-                       salt=salt_of(setup), keep_work=True)
+                       salt=salt_of(setup), files=input_files_of(setup), keep_work=True)
 
 
 def solve_task(setup: records.ShotSetup, output: str | Path, task: str, *,
@@ -86,7 +99,8 @@ def solve_task(setup: records.ShotSetup, output: str | Path, task: str, *,
     returns the shard file written and the window's progress record."""
     return run_task(task, setup.fighters, setup.libraries, settings_from_setup(setup),
                     work_folder_for(output), salt=salt_of(setup),
-                    workers=workers_for(setup, workers), scheduler=scheduler, solver=solver)
+                    workers=workers_for(setup, workers), scheduler=scheduler, solver=solver,
+                    files=input_files_of(setup))
 
 
 def finished(output: str | Path) -> None:
@@ -100,12 +114,14 @@ def plan_farm(setup: records.ShotSetup, shot: str, output: str, shards: int,
     """The tasks.json document of a farm solve (its work folder is prepared by
     :func:`prepare_work_folder`)."""
     return plan_tasks(setup.fighters, setup.libraries, settings_from_setup(setup), shards,
-                      shot, output, solve_options, salt=salt_of(setup))
+                      shot, output, solve_options, salt=salt_of(setup),
+                      files=input_files_of(setup))
 
 
 def prepare_work_folder(document: dict) -> Path:
     """Create (empty) the farm work folder of a task plan, with its manifest."""
-    folder = WorkFolder(document["work_dir"], document["fingerprint"])
+    folder = WorkFolder(document["work_dir"], document["fingerprint"],
+                        document.get("fingerprint_parts"))
     folder.start(fresh=True, extra={"shards": document["shards"],
                                     "windows": len(document["windows"])})
     return folder.path
@@ -114,4 +130,5 @@ def prepare_work_folder(document: dict) -> Path:
 def assemble_farm(setup: records.ShotSetup, document: dict) -> records.BoutResult:
     """The shot's BoutResult from the finished farm tasks of a tasks.json document."""
     return assemble_tasks(setup.fighters, setup.libraries, settings_from_setup(setup),
-                          document["work_dir"], int(document["shards"]), salt=salt_of(setup))
+                          document["work_dir"], int(document["shards"]), salt=salt_of(setup),
+                          files=input_files_of(setup))

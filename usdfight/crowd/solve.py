@@ -43,7 +43,7 @@ from usdfight.crowd.pieces import (
     save_pieces,
 )
 from usdfight.crowd.windows import BLEND_SECONDS, Window, floor_state, plan_windows
-from usdfight.errors import BadInput
+from usdfight.errors import BadInput, UnreadableFile
 from usdfight.fileio import atomic_write_text
 from usdfight.rules import MIN_START_SEPARATION_M, eligibility
 
@@ -109,22 +109,79 @@ class WindowProgress:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
 
 
-def fingerprint(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
-                settings: CrowdSettings, salt: str = "") -> str:
-    """SHA-256 of everything that decides a crowd result (fighters, libraries, settings, and
-    ``salt``: say the input hash and frame range): a work folder made for another input is
-    never resumed."""
-    digest = hashlib.sha256()
-    digest.update(f"usdfight-crowd-{WORK_FORMAT}:{salt}".encode())
-    digest.update(pickle.dumps((sorted(fighters, key=lambda f: f.path), settings), protocol=4))
+def fingerprint_parts(fighters: list[records.Fighter],
+                      libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
+                      salt: str = "", files: dict[str, str] | None = None) -> dict[str, str]:
+    """SHA-256 digests of everything that decides a crowd result, one per named part: the
+    settings (and ``salt``: say the input hash and frame range), each fighter (its placement,
+    team, bindings), each style, each motion library, and each input file of ``files``
+    (path to its own digest), so a change can be named (:func:`what_changed`)."""
+
+    def digest(*values) -> str:
+        return hashlib.sha256(pickle.dumps(values, protocol=4)).hexdigest()
+
+    parts = {"settings": digest(f"usdfight-crowd-{WORK_FORMAT}:{salt}", settings)}
+    for fighter in sorted(fighters, key=lambda f: f.path):
+        parts[f"fighter {fighter.path}"] = digest(dataclasses.replace(
+            fighter, style=records.Style(fighter.style.name)))
+        parts[f"style {fighter.style.name}"] = digest(fighter.style)
     for key in sorted(libraries):
         library = libraries[key]
-        digest.update(key.encode())
-        digest.update(pickle.dumps((library.actions, library.counters, library.fps), protocol=4))
+        hashed = hashlib.sha256(pickle.dumps((key, library.actions, library.counters,
+                                              library.fps), protocol=4))
         for take in library.takes:
-            digest.update(np.ascontiguousarray(take.lrot).tobytes())
-            digest.update(np.ascontiguousarray(take.lpos).tobytes())
-    return digest.hexdigest()
+            hashed.update(np.ascontiguousarray(take.lrot).tobytes())
+            hashed.update(np.ascontiguousarray(take.lpos).tobytes())
+        parts[f"library {key}"] = hashed.hexdigest()
+    for name in sorted(files or {}):
+        parts[f"file {name}"] = files[name]
+    return parts
+
+
+def digest_of(parts: dict[str, str]) -> str:
+    """The one fingerprint of :func:`fingerprint_parts`."""
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+def fingerprint(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
+                settings: CrowdSettings, salt: str = "",
+                files: dict[str, str] | None = None) -> str:
+    """SHA-256 of everything that decides a crowd result (:func:`fingerprint_parts`): a work
+    folder made for another input is never resumed, a farm task never solves into it."""
+    return digest_of(fingerprint_parts(fighters, libraries, settings, salt, files))
+
+
+_PART_ORDER = ("file", "library", "style", "fighter", "settings")
+
+
+def _part_rank(name: str) -> tuple[int, str]:
+    kind = name.split(" ", 1)[0]
+    return (_PART_ORDER.index(kind) if kind in _PART_ORDER else len(_PART_ORDER), name)
+
+
+def what_changed(recorded: dict[str, str] | None, now: dict[str, str]) -> str:
+    """The parts that differ between a recorded fingerprint and today's, in words:
+    ``"library /Libraries/energetic, file /shots/lib.usdc"``; files and libraries first.
+
+    >>> what_changed({"settings": "a", "library /L": "b"}, {"settings": "a", "library /L": "c"})
+    'library /L'
+    """
+    if not recorded:
+        return "the inputs (no record of what they were)"
+    names = sorted(set(recorded) | set(now), key=_part_rank)
+    changed = []
+    for name in names:
+        if name not in now:
+            changed.append(f"{name} (gone)")
+        elif name not in recorded:
+            changed.append(f"{name} (new)")
+        elif recorded[name] != now[name]:
+            changed.append(name)
+    if not changed:
+        return "the fingerprint (same parts, other format)"
+    if len(changed) > 4:
+        changed = [*changed[:4], f"and {len(changed) - 4} more"]
+    return ", ".join(changed)
 
 
 @dataclass
@@ -335,18 +392,33 @@ def window_tasks(fighters: list[records.Fighter], state: CrowdState, grouping: G
 
 class WorkFolder:
     """The files of a crowd solve in progress: ``manifest.json`` and one ``wNNNN.npz`` per
-    completed window (or ``wNNNN.sSS.npz`` per shard for farm tasks)."""
+    completed window (or ``wNNNN.sSS.npz`` per shard for farm tasks).
 
-    def __init__(self, path: str | Path, digest: str):
+    Every window file is verified before it is used: the manifest records its SHA-256 and
+    size (a shard's, written concurrently by farm tasks, sits in its own ``.sha256`` file
+    beside it), and the file names its solve's fingerprint and window inside. A file that is
+    missing, truncated, corrupted or from another solve is reported (a warning naming it)
+    and the window is solved again; :meth:`load_window` never fails on one."""
+
+    def __init__(self, path: str | Path, digest: str, parts: dict[str, str] | None = None):
         self.path = Path(path)
         self.digest = digest
+        self.parts = parts
+        """The named parts of :attr:`digest` (:func:`fingerprint_parts`), recorded in the
+        manifest so a change can be named."""
+
+    @property
+    def manifest_file(self) -> Path:
+        """``manifest.json``."""
+        return self.path / "manifest.json"
 
     def manifest(self) -> dict | None:
         """The manifest, or None when absent or unreadable."""
         try:
-            return json.loads((self.path / "manifest.json").read_text())
-        except (OSError, ValueError):
+            manifest = json.loads(self.manifest_file.read_text())
+        except (OSError, ValueError, UnicodeDecodeError):
             return None
+        return manifest if isinstance(manifest, dict) else None
 
     def matches(self) -> bool:
         """Whether the folder belongs to this very input."""
@@ -354,18 +426,41 @@ class WorkFolder:
         return bool(manifest) and manifest.get("fingerprint") == self.digest \
             and manifest.get("format") == WORK_FORMAT
 
+    def mismatch(self) -> str:
+        """Why the folder does not belong to this input, in words (``""`` when it does)."""
+        if not self.manifest_file.exists():
+            return f"{self.manifest_file} is missing"
+        manifest = self.manifest()
+        if manifest is None:
+            return f"{self.manifest_file} cannot be read"
+        if manifest.get("format") != WORK_FORMAT:
+            return f"{self.path} is of work format {manifest.get('format')}, not {WORK_FORMAT}"
+        if manifest.get("fingerprint") != self.digest:
+            recorded = manifest.get("parts")
+            changed = what_changed(recorded, self.parts) if self.parts is not None else \
+                "the inputs"
+            return (f"{changed} changed (fingerprint {str(manifest.get('fingerprint'))[:12]} "
+                    f"then, {self.digest[:12]} now)")
+        return ""
+
     def start(self, fresh: bool, extra: dict | None = None) -> None:
-        """Create the folder; with ``fresh`` (or a foreign folder) clear it first."""
+        """Create the folder; with ``fresh`` (or a foreign or unreadable folder) clear it
+        first, with a warning saying why when it was not asked for."""
         if self.path.exists() and (fresh or not self.matches()):
-            if self.path.exists() and not fresh:
-                log.warning("%s belongs to another input; starting over", self.path)
+            if not fresh:
+                log.warning("%s: %s; starting over", self.path, self.mismatch())
             shutil.rmtree(self.path)
         self.path.mkdir(parents=True, exist_ok=True)
         if not self.matches():
-            manifest = {"format": WORK_FORMAT, "fingerprint": self.digest}
+            manifest = {"format": WORK_FORMAT, "fingerprint": self.digest, "files": {}}
+            if self.parts is not None:
+                manifest["parts"] = self.parts
             manifest.update(extra or {})
-            atomic_write_text(self.path / "manifest.json",
-                              json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+            self._write_manifest(manifest)
+
+    def _write_manifest(self, manifest: dict) -> None:
+        atomic_write_text(self.manifest_file, json.dumps(manifest, indent=2, sort_keys=True)
+                          + "\n")
 
     def window_file(self, window: int) -> Path:
         """The file of a completed window."""
@@ -375,18 +470,91 @@ class WorkFolder:
         """The file of one shard of a window (farm tasks)."""
         return self.path / f"w{window:04d}.s{shard:02d}.npz"
 
+    @staticmethod
+    def checksum_file(shard_file: Path) -> Path:
+        """The ``.sha256`` file beside a shard file (its task's own record)."""
+        return shard_file.with_name(shard_file.name + ".sha256")
+
+    def save_window(self, window: int, pieces: list[GroupPiece]) -> Path:
+        """Write a completed window's file, then record its checksum in the manifest."""
+        target = self.window_file(window)
+        checksum = save_pieces(target, pieces, extra={"fingerprint": self.digest,
+                                                      "window": window})
+        manifest = self.manifest() or {"format": WORK_FORMAT, "fingerprint": self.digest}
+        files = manifest.setdefault("files", {})
+        files[target.name] = {"sha256": checksum, "bytes": target.stat().st_size}
+        self._write_manifest(manifest)
+        return target
+
+    def save_shard(self, window: int, shard: int, pieces: list[GroupPiece]) -> Path:
+        """Write one shard's file, then its ``.sha256`` file (a farm task writes only these
+        two, so the tasks of a window may run at once)."""
+        target = self.shard_file(window, shard)
+        checksum = save_pieces(target, pieces, extra={"fingerprint": self.digest,
+                                                      "window": window, "shard": shard})
+        atomic_write_text(self.checksum_file(target),
+                          f"{checksum}  {target.name} {target.stat().st_size}\n")
+        return target
+
+    def _recorded(self, target: Path) -> dict | None:
+        """The checksum and size recorded for ``target``, or None when nothing is."""
+        if len(target.suffixes) == 2:  # wNNNN.sSS.npz, a shard: its own .sha256 file
+            try:
+                checksum, _, size = self.checksum_file(target).read_text().split()
+                return {"sha256": checksum, "bytes": int(size)}
+            except (OSError, ValueError):
+                return None
+        entry = ((self.manifest() or {}).get("files") or {}).get(target.name)
+        return entry if isinstance(entry, dict) else None
+
+    def verified(self, target: Path, window: int) -> tuple[list[GroupPiece] | None, str]:
+        """The pieces of a window or shard file and ``""``, or None and why it cannot be
+        used (``""`` too when it simply is not there and nothing says it should be)."""
+        recorded = self._recorded(target)
+        if not target.exists():
+            return None, "is missing (the manifest records it)" if recorded else ""
+        data = target.read_bytes()
+        if recorded is not None:
+            if len(data) != int(recorded.get("bytes", -1)):
+                return None, (f"is truncated or grown ({len(data)} bytes, "
+                              f"{recorded.get('bytes')} recorded)")
+            if hashlib.sha256(data).hexdigest() != recorded.get("sha256"):
+                return None, "is corrupted (its checksum differs from the one recorded)"
+        try:
+            pieces, extra = load_pieces(target)
+        except UnreadableFile as exc:
+            return None, f"cannot be read ({exc.__cause__ or exc})"
+        except Exception as exc:  # noqa: BLE001 - any damage a checksum did not catch
+            return None, f"cannot be read ({type(exc).__name__}: {exc})"
+        if extra.get("fingerprint") != self.digest:
+            return None, (f"is from another solve (fingerprint "
+                          f"{str(extra.get('fingerprint'))[:12]}, this one {self.digest[:12]})")
+        if extra.get("window") != window or any(piece.window != window for piece in pieces):
+            return None, f"holds window {extra.get('window')}, not {window}"
+        return pieces, ""
+
     def load_window(self, window: int, shards: int = 0) -> list[GroupPiece] | None:
-        """The pieces of a completed window (whole-window file, else all its shards), or
-        None when the window is not complete."""
+        """The verified pieces of a completed window (whole-window file, else all its
+        shards), or None when it is not complete; a damaged file is a warning naming it,
+        and the window is then solved again."""
         whole = self.window_file(window)
-        if whole.exists():
-            return load_pieces(whole)[0]
-        if shards:
-            files = [self.shard_file(window, s) for s in range(shards)]
-            if all(f.exists() for f in files):
-                pieces = [piece for f in files for piece in load_pieces(f)[0]]
-                pieces.sort(key=lambda piece: piece.members)
+        if whole.exists() or self._recorded(whole) is not None:
+            pieces, why = self.verified(whole, window)
+            if pieces is not None:
                 return pieces
+            log.warning("%s %s; solving window %d again", whole, why, window)
+        if shards:
+            found = []
+            for shard in range(shards):
+                target = self.shard_file(window, shard)
+                pieces, why = self.verified(target, window)
+                if pieces is None:
+                    if why:
+                        log.warning("%s %s; solving window %d again", target, why, window)
+                    return None
+                found.extend(pieces)
+            found.sort(key=lambda piece: piece.members)
+            return found
         return None
 
 
@@ -404,7 +572,7 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
                 workers: int = 1, scheduler: str | None = None, resume: bool = False,
                 progress: Callable[[WindowProgress], None] | None = None,
                 solver: Solver | None = None, keep_work: bool = False,
-                salt: str = "") -> records.BoutResult:
+                salt: str = "", files: dict[str, str] | None = None) -> records.BoutResult:
     """Solve a crowd shot window by window; returns one BoutResult over the whole shot.
 
     ``workers`` is the process count (1: this process; 0: every core); ``scheduler`` a Dask
@@ -412,7 +580,8 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
     keeps the completed windows (required for ``resume``), removed at the end unless
     ``keep_work``; ``progress`` hears every completed window; ``solver`` replaces
     :func:`usdfight.plan.solve_bout` (same signature); ``salt`` joins the work folder's
-    fingerprint (the input hash and frame range, say).
+    fingerprint (the input hash and frame range, say), and ``files`` (input file path to
+    its SHA-256) lets a warning name the file that changed.
     """
     from usdfight.crowd.parallel import TaskRunner
 
@@ -423,7 +592,8 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
     windows = settings.windows()
     folder = None
     if work_dir is not None:
-        folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings, salt))
+        parts = fingerprint_parts(fighters, libraries, settings, salt, files)
+        folder = WorkFolder(work_dir, digest_of(parts), parts)
         folder.start(fresh=not resume, extra={"windows": len(windows)})
     elif resume:
         raise BadInput("--resume needs a work folder (the solve's output folder)")
@@ -445,7 +615,7 @@ def solve_crowd(fighters: list[records.Fighter], libraries: dict[str, records.Mo
                                      last_window=window.index == len(windows) - 1)
                 pieces = runner.run(tasks)
                 if folder is not None:
-                    save_pieces(folder.window_file(window.index), pieces)
+                    folder.save_window(window.index, pieces)
                 solved_windows += 1
                 solved_seconds += time.perf_counter() - window_started
             all_pieces.append(pieces)

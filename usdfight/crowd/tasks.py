@@ -27,13 +27,14 @@ from usdfight.crowd.solve import (
     CrowdState,
     WindowProgress,
     WorkFolder,
-    fingerprint,
+    digest_of,
+    fingerprint_parts,
     group_window,
     initial_state,
     state_after,
     window_tasks,
 )
-from usdfight.errors import BadInput, BadUsage
+from usdfight.errors import BadInput, BadUsage, InputsChanged
 
 TASKS_FORMAT = 1
 """Version of the tasks.json document."""
@@ -76,15 +77,19 @@ def deal_to_shards(tasks: list[GroupTask], shards: int) -> list[list[GroupTask]]
 
 def plan_tasks(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
                settings: CrowdSettings, shards: int, shot: str, output: str,
-               solve_options: list[str], salt: str = "") -> dict:
+               solve_options: list[str], salt: str = "",
+               files: dict[str, str] | None = None) -> dict:
     """The task graph of a crowd shot as a JSON-ready document (see the module docstring).
 
     ``shot`` and ``output`` are the paths the task commands use; ``solve_options`` are the
-    extra ``usdfight solve`` arguments every task repeats (``--frames``, ``--seed``, ...).
+    extra ``usdfight solve`` arguments every task repeats (``--frames``, ``--seed``, ...);
+    ``salt`` and ``files`` join the fingerprint (:func:`~usdfight.crowd.solve.fingerprint_parts`),
+    whose parts the document keeps so a task can name what changed since.
     """
     if shards < 1:
         raise BadUsage(f"--shards must be at least 1, got {shards}")
     fighters = sorted(fighters, key=lambda f: f.path)
+    parts = fingerprint_parts(fighters, libraries, settings, salt, files)
     windows = settings.windows()
     first = group_window(fighters, initial_state(fighters), settings)
     work = str(work_folder_for(output))
@@ -119,7 +124,8 @@ def plan_tasks(fighters: list[records.Fighter], libraries: dict[str, records.Mot
         "work_dir": work,
         "solve_options": list(solve_options),
         "shards": shards,
-        "fingerprint": fingerprint(fighters, libraries, settings, salt),
+        "fingerprint": digest_of(parts),
+        "fingerprint_parts": parts,
         "frame_count": settings.frame_count,
         "fps": settings.fps,
         "windows": [{"index": w.index, "start": w.start, "stop": w.stop} for w in windows],
@@ -138,36 +144,50 @@ def replay_state(folder: WorkFolder, fighters: list[records.Fighter],
     for index in range(up_to):
         pieces = folder.load_window(index, shards)
         if pieces is None:
-            raise BadInput(f"{folder.path}: window {index} is not finished; run the tasks "
+            raise BadInput(f"{folder.path}: window {index} is not finished (or a file of it is "
+                           "damaged, see the warning); run the tasks "
                            f"{task_id(index, 0)}..{task_id(index, shards - 1)} first")
         state = state_after(pieces, fighters, libraries, state)
     return state
 
 
+def open_plan_folder(work_dir: str | Path, fighters: list[records.Fighter],
+                     libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
+                     salt: str = "", files: dict[str, str] | None = None) -> WorkFolder:
+    """The work folder of a farm plan, refused (:class:`InputsChanged`, naming what changed)
+    unless it was planned for these very inputs: a task never solves a window of a library,
+    style or shot edited since ``usdfight plan-tasks`` into the others' result."""
+    parts = fingerprint_parts(fighters, libraries, settings, salt, files)
+    folder = WorkFolder(work_dir, digest_of(parts), parts)
+    if folder.manifest() is None:
+        raise BadInput(f"{folder.path}: no readable manifest.json; run usdfight plan-tasks "
+                       "first")
+    if not folder.matches():
+        raise InputsChanged(f"{folder.path}: {folder.mismatch()} since usdfight plan-tasks; "
+                            "run usdfight plan-tasks again and every task after it, so no "
+                            "window mixes old and new inputs")
+    return folder
+
+
 def run_task(ident: str, fighters: list[records.Fighter],
              libraries: dict[str, records.MotionLibrary], settings: CrowdSettings,
              work_dir: str | Path, salt: str = "", workers: int = 1,
-             scheduler: str | None = None, solver=None) -> tuple[Path, WindowProgress]:
-    """Run one farm task: solve its shard of its window and write the shard file.
+             scheduler: str | None = None, solver=None,
+             files: dict[str, str] | None = None) -> tuple[Path, WindowProgress]:
+    """Run one farm task: solve its shard of its window and write the shard file (and its
+    checksum file: the only files a task writes, so the tasks of a window may run at once).
 
     Returns the file written and a progress record for ``--json-progress``.
     """
     import time
 
     from usdfight.crowd.parallel import TaskRunner
-    from usdfight.crowd.pieces import save_pieces
 
     started = time.perf_counter()
     window_index, shard = parse_task_id(ident)
     fighters = sorted(fighters, key=lambda f: f.path)
-    folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings, salt))
-    manifest = folder.manifest()
-    if manifest is None:
-        raise BadInput(f"{folder.path}: no manifest.json; run usdfight plan-tasks first")
-    if not folder.matches():
-        raise BadInput(f"{folder.path}: made for another input (shot, frames or seed changed);"
-                       " run usdfight plan-tasks again")
-    shards = int(manifest.get("shards", 1))
+    folder = open_plan_folder(work_dir, fighters, libraries, settings, salt, files)
+    shards = int(folder.manifest().get("shards", 1))
     windows = settings.windows()
     if window_index >= len(windows) or shard >= shards:
         raise BadUsage(f"--task {ident}: the plan has {len(windows)} windows of {shards} "
@@ -180,8 +200,7 @@ def run_task(ident: str, fighters: list[records.Fighter],
     mine = deal_to_shards(tasks, shards)[shard]
     with TaskRunner(libraries, workers=workers, scheduler=scheduler, solver=solver) as runner:
         pieces = runner.run(mine)
-    target = folder.shard_file(window_index, shard)
-    save_pieces(target, pieces)
+    target = folder.save_shard(window_index, shard, pieces)
     progress = WindowProgress(window=window_index, windows=len(windows),
                               frames_done=window.stop + 1, frames_total=settings.frame_count,
                               groups=sum(1 for p in pieces if not p.idle),
@@ -192,22 +211,20 @@ def run_task(ident: str, fighters: list[records.Fighter],
 
 def assemble_tasks(fighters: list[records.Fighter], libraries: dict[str, records.MotionLibrary],
                    settings: CrowdSettings, work_dir: str | Path, shards: int,
-                   salt: str = "") -> records.BoutResult:
+                   salt: str = "", files: dict[str, str] | None = None) -> records.BoutResult:
     """The whole shot's BoutResult from the shard files of every window."""
     from usdfight.crowd.solve import assemble_pieces
 
     shot_order = list(fighters)
     fighters = sorted(fighters, key=lambda f: f.path)
-    folder = WorkFolder(work_dir, fingerprint(fighters, libraries, settings, salt))
-    if not folder.matches():
-        raise BadInput(f"{folder.path}: missing or made for another input; run usdfight "
-                       "plan-tasks and the tasks first")
+    folder = open_plan_folder(work_dir, fighters, libraries, settings, salt, files)
     windows = settings.windows()
     window_pieces = []
     for window in windows:
         pieces = folder.load_window(window.index, shards)
         if pieces is None:
-            raise BadInput(f"{folder.path}: window {window.index} is not finished; run the "
-                           f"tasks {task_id(window.index, 0)}..{task_id(window.index, shards - 1)}")
+            raise BadInput(f"{folder.path}: window {window.index} is not finished (or a file "
+                           "of it is damaged, see the warning); run the tasks "
+                           f"{task_id(window.index, 0)}..{task_id(window.index, shards - 1)}")
         window_pieces.append(pieces)
     return assemble_pieces(window_pieces, shot_order, libraries, settings, windows)
