@@ -204,7 +204,7 @@ def solve_shot(shot: PathLike, output: PathLike, *, frames: FrameRange | str | N
                seed: int | None = None, physics: bool = True, workers: int | None = None,
                scheduler: str | None = None, resume: bool = False, crowd: bool = False,
                preview: bool | PathLike | None = None, usda: bool = False,
-               progress: ProgressCallback | None = None) -> SolveResult:
+               wait: bool = False, progress: ProgressCallback | None = None) -> SolveResult:
     """Plan and simulate the shot at ``shot`` into ``output`` (``usdfight solve``).
 
     ``frames`` ``(first, last)`` time codes (or ``"1001:1240"``) and ``seed`` override the
@@ -213,6 +213,9 @@ def solve_shot(shot: PathLike, output: PathLike, *, frames: FrameRange | str | N
     solved); ``preview`` renders the result into a folder (``True``: ``preview/`` beside
     ``output``) with a contact sheet; ``usda`` writes text fighter layers. Nothing is
     written when the input is bad, and the shot's own layers are never written over.
+    The output folder is locked while the solve runs (:mod:`usdfight.folderlock`): another
+    solve of it raises :class:`~usdfight.errors.FolderLocked` naming the holder, or with
+    ``wait`` waits for it.
     """
     from usdfight.crowd import run as crowd_run
 
@@ -223,22 +226,23 @@ def solve_shot(shot: PathLike, output: PathLike, *, frames: FrameRange | str | N
     _refuse_overwriting_inputs(out, setup, ".usda" if usda else ".usdc")
     _report(progress, f"{len(setup.fighters)} fighters, {setup.frame_count} frames at "
                       f"{setup.fps:g} fps, seed {setup.seed}")
-    result = plan_shot(setup, out, workers=workers, scheduler=scheduler, resume=resume,
-                       crowd=crowd, progress=progress)
-    if physics:
-        from usdfight.physics.shot import make_physical
+    with _output_lock(out, wait, progress):
+        result = plan_shot(setup, out, workers=workers, scheduler=scheduler, resume=resume,
+                           crowd=crowd, progress=progress)
+        if physics:
+            from usdfight.physics.shot import make_physical
 
-        result = make_physical(result, setup.fighters, setup.libraries)
-    command = solve_command(shot, frames=frames, seed=seed, physics=physics, usda=usda)
-    files = write_solved(out, shot, setup, result, command, usda=usda)
-    if crowd_run.crowd_requested(setup, workers=workers, scheduler=scheduler, resume=resume,
-                                 crowd=crowd):
-        crowd_run.finished(out)  # the work folder goes once the result is out
-    _report(progress, f"wrote {out} ({len(files)} files, {len(result.events)} events)")
-    if preview:
-        folder = out.parent / "preview" if preview is True else Path(preview)
-        _preview(out, folder, contact_sheet=folder / "contact_sheet.png")
-        _report(progress, f"preview frames and contact sheet in {folder}")
+            result = make_physical(result, setup.fighters, setup.libraries)
+        command = solve_command(shot, frames=frames, seed=seed, physics=physics, usda=usda)
+        files = write_solved(out, shot, setup, result, command, usda=usda)
+        if crowd_run.crowd_requested(setup, workers=workers, scheduler=scheduler,
+                                     resume=resume, crowd=crowd):
+            crowd_run.finished(out)  # the work folder goes once the result is out
+        _report(progress, f"wrote {out} ({len(files)} files, {len(result.events)} events)")
+        if preview:
+            folder = out.parent / "preview" if preview is True else Path(preview)
+            _preview(out, folder, contact_sheet=folder / "contact_sheet.png")
+            _report(progress, f"preview frames and contact sheet in {folder}")
     return SolveResult(out, _summary(out, setup, result), files, result, setup)
 
 
@@ -256,6 +260,9 @@ def solve_task(shot: PathLike, output: PathLike, task: str, *,
     setup = read_shot(shot, frames=frames, seed=seed)
     _report(progress, f"{len(setup.fighters)} fighters, {setup.frame_count} frames at "
                       f"{setup.fps:g} fps, seed {setup.seed}")
+    from usdfight.folderlock import ensure_unlocked
+
+    ensure_unlocked(out.parent)  # tasks run at once, but never under a whole solve
     target, window = crowd_run.solve_task(setup, out, task, workers=workers,
                                           scheduler=scheduler)
     _report(progress, done=window.frames_done, total=setup.frame_count, fps=setup.fps,
@@ -293,7 +300,8 @@ def plan_tasks(shot: PathLike, tasks: PathLike, *, result: PathLike | None = Non
     for task in document["tasks"]:
         task["command"] = [str(tasks_path) if part == "TASKS_JSON" else part
                            for part in task["command"]]
-    work = crowd_run.prepare_work_folder(document)
+    with _output_lock(result_path, False, progress):
+        work = crowd_run.prepare_work_folder(document)
     atomic_write_text(tasks_path, json.dumps(document, indent=2, sort_keys=True) + "\n")
     _report(progress, f"{len(document['tasks']) - 1} solve tasks in {len(document['windows'])} "
                       f"windows of {shards} shards, then assemble; wrote {tasks_path} "
@@ -317,13 +325,14 @@ def assemble(tasks: PathLike, *, progress: ProgressCallback | None = None) -> So
     physics, usda = not settings.get("no_physics"), bool(settings.get("usda"))
     setup = read_shot(shot, frames=frames, seed=seed)
     _report(progress, f"{len(document['windows'])} windows of {document['shards']} shards")
-    result = crowd_run.assemble_farm(setup, document)
-    if physics:
-        from usdfight.physics.shot import make_physical
+    with _output_lock(out, False, progress):
+        result = crowd_run.assemble_farm(setup, document)
+        if physics:
+            from usdfight.physics.shot import make_physical
 
-        result = make_physical(result, setup.fighters, setup.libraries)
-    command = solve_command(shot, frames=frames, seed=seed, physics=physics, usda=usda)
-    files = write_solved(out, shot, setup, result, command, usda=usda)
+            result = make_physical(result, setup.fighters, setup.libraries)
+        command = solve_command(shot, frames=frames, seed=seed, physics=physics, usda=usda)
+        files = write_solved(out, shot, setup, result, command, usda=usda)
     _report(progress, f"wrote {out} ({len(files)} files, {len(result.events)} events)")
     return SolveResult(out, _summary(out, setup, result), files, result, setup)
 
@@ -521,6 +530,17 @@ def _report(progress: ProgressCallback | None, message: str = "", **counts) -> N
         log.info("%s", message)
     if progress is not None:
         progress(Progress(message, **counts))
+
+
+def _output_lock(out: Path, wait: bool, progress: ProgressCallback | None):
+    """The lock of ``out``'s folder (:func:`usdfight.folderlock.folder_lock`), saying whom a
+    ``wait`` waits for."""
+    from usdfight.folderlock import folder_lock
+
+    def waiting(owner) -> None:
+        _report(progress, f"waiting for {owner.describe()} to finish with {out.parent}")
+
+    return folder_lock(out.parent, wait=wait, waiting=waiting)
 
 
 def _result_path(path: PathLike, option: str) -> Path:

@@ -155,6 +155,9 @@ def _add_solve(sub) -> None:
                        help="run one farm task of 'usdfight plan-tasks' (writes its work file)")
     crowd.add_argument("--resume", action="store_true",
                        help="continue a killed solve from its last completed window")
+    crowd.add_argument("--wait", action="store_true",
+                       help="when another solve is writing OUT's folder, wait for it to "
+                            "finish instead of stopping at once (exit 2)")
     crowd.add_argument("--json-progress", action="store_true",
                        help="one JSON line per completed window on stdout (frames done, "
                             "groups, elapsed, estimated remaining)")
@@ -183,7 +186,8 @@ def _run_solve(args: argparse.Namespace) -> int:
         return EXIT_OK
     result = api.solve_shot(args.shot, args.output, physics=not args.no_physics,
                             resume=args.resume, crowd=args.json_progress,
-                            preview=args.preview, usda=args.usda, **settings)
+                            preview=args.preview, usda=args.usda, wait=args.wait,
+                            **settings)
     if args.json:
         _print_json(result.summary)
     return EXIT_OK

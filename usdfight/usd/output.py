@@ -56,7 +56,7 @@ from usdfight.usd.skel import (
 log = logging.getLogger(__name__)
 
 EXECUTION_ONLY_FLAGS = ("--workers", "--scheduler", "--resume", "--task", "--json-progress",
-                        "--quiet")
+                        "--quiet", "--wait")
 """Flags that change how a solve runs but not what it writes; left out of the provenance."""
 FLAGS_WITH_VALUES = ("-o", "--output", "--workers", "--scheduler", "--resume", "--task")
 """Of the flags dropped from the provenance, those that take a value."""
