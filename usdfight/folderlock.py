@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from usdfight.errors import FolderLocked
+from usdfight.fileio import ensure_folder, write_failed
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +123,10 @@ def _try_create(lock: Path, owner: LockOwner) -> bool:
     """Create ``lock`` holding ``owner``, atomically; False when a lock is there already."""
     data = (json.dumps(asdict(owner), indent=2, sort_keys=True) + "\n").encode()
     private = lock.with_name(f"{lock.name}.{owner.token}")  # a name only this process uses
-    _create_exclusive(private, data)
+    try:
+        _create_exclusive(private, data)
+    except OSError as exc:
+        raise write_failed(lock, exc) from exc
     try:
         os.link(private, lock)  # the lock appears whole, or not at all
         return True
@@ -185,10 +189,13 @@ def folder_lock(folder: str | os.PathLike, wait: bool = False,
 
     Raises :class:`FolderLocked` when another live process holds it, unless ``wait``: then
     it polls every :data:`POLL_S` seconds until the lock is free, telling ``waiting`` once
-    who it waits for. A stale lock is removed with a warning.
+    who it waits for. A stale lock is removed with a warning. Folders made for the lock
+    are removed again when the block wrote nothing into them.
     """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    # folders made for the lock alone go again if nothing was written into them
+    made = [f for f in (folder, *folder.parents) if not f.exists()]
+    ensure_folder(folder)
     lock = lock_file(folder)
     me = _this_process()
     told = False
@@ -218,3 +225,6 @@ def folder_lock(folder: str | os.PathLike, wait: bool = False,
         if (read_owner(folder) or me).token == me.token:
             with contextlib.suppress(FileNotFoundError):
                 lock.unlink()
+        for empty in made:
+            with contextlib.suppress(OSError):
+                empty.rmdir()

@@ -44,7 +44,7 @@ from usdfight.crowd.pieces import (
 )
 from usdfight.crowd.windows import BLEND_SECONDS, Window, floor_state, plan_windows
 from usdfight.errors import BadInput, UnreadableFile
-from usdfight.fileio import atomic_write_text
+from usdfight.fileio import atomic_write_text, ensure_folder
 from usdfight.rules import MIN_START_SEPARATION_M, eligibility
 
 log = logging.getLogger(__name__)
@@ -450,7 +450,7 @@ class WorkFolder:
             if not fresh:
                 log.warning("%s: %s; starting over", self.path, self.mismatch())
             shutil.rmtree(self.path)
-        self.path.mkdir(parents=True, exist_ok=True)
+        ensure_folder(self.path)
         if not self.matches():
             manifest = {"format": WORK_FORMAT, "fingerprint": self.digest, "files": {}}
             if self.parts is not None:

@@ -1,8 +1,9 @@
 """Writing a solved bout as USD layers, exactly as DESIGN.md's "Output layout" says.
 
-``write_result(out/shot_solved.usda, shot.usda, setup, result, provenance)`` writes, each file
-atomically and the composing files last (a crash leaves the previous result or an incomplete
-set that nothing yet sublayers):
+``write_result(out/shot_solved.usda, shot.usda, setup, result, provenance)`` writes every file
+to a temporary beside it and renames them into place only once all are written, composing
+files last (a failed write, such as a full disk, leaves the previous result whole; a crash
+while renaming, an incomplete set that nothing yet sublayers):
 
 - one layer per fighter (``fighter_<prim path>.usdc`` by default): ``over``s down to the
   fighter's SkelRoot; its Skeleton (an ``over`` of the shot's when the joints match, else a
@@ -39,6 +40,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import usdfight
 from usdfight.errors import BadInput
+from usdfight.fileio import AtomicFiles, atomic_files
 from usdfight.motion.rotations import quat_apply
 from usdfight.motion.skeleton import rest_positions
 from usdfight.physics.bodies import fighter_bodies
@@ -95,7 +97,6 @@ def write_result(out_path: str | os.PathLike, shot_path: str | os.PathLike, setu
     world space, one frame per solved time code of ``setup``.
     """
     out_path = Path(out_path)
-    out_dir = out_path.parent
     if fighter_suffix not in (".usdc", ".usda"):
         raise BadInput(f"fighter layer format {fighter_suffix!r}: use .usdc or .usda")
     if out_path.suffix not in (".usda", ".usdc", ".usd"):
@@ -107,14 +108,24 @@ def write_result(out_path: str | os.PathLike, shot_path: str | os.PathLike, setu
                            f"{frames}-frame range")
         if motion.fighter not in setup.rigs:
             raise BadInput(f"{motion.fighter}: not a fighter of {setup.path}")
+    with atomic_files() as files:  # all replace the previous result together, or none
+        return _write_layers(out_path, shot_path, setup, result, provenance, fighter_suffix,
+                             files)
+
+
+def _write_layers(out_path: Path, shot_path: str | os.PathLike, setup: ShotSetup,
+                  result: BoutResult, provenance: dict, fighter_suffix: str,
+                  files: AtomicFiles) -> list[Path]:
+    """Stage every layer of :func:`write_result` into ``files``, composing files last."""
+    out_dir = out_path.parent
     written: list[Path] = []
     fighter_files = []
     for motion in result.motions:
         name = fighter_layer_name(motion.fighter, fighter_suffix)
         layer = fighter_layer(setup, motion)
-        written.append(_export(layer, out_dir / name))
+        written.append(_export(layer, out_dir / name, files))
         fighter_files.append(name)
-    written.append(_export(events_layer(setup, result.events), out_dir / "events.usda"))
+    written.append(_export(events_layer(setup, result.events), out_dir / "events.usda", files))
     solve = _new_layer(setup)
     solve.subLayerPaths = [f"./{name}" for name in fighter_files] + ["./events.usda"]
     summaries = {motion.fighter: motion.summary_dict() for motion in result.motions}
@@ -130,12 +141,12 @@ def write_result(out_path: str | os.PathLike, shot_path: str | os.PathLike, setu
             "stats": _deterministic(_stats_values(result.stats)),
         }
     })
-    written.append(_export(solve, out_dir / "solve.usda"))
+    written.append(_export(solve, out_dir / "solve.usda", files))
     top = _new_layer(setup)
     top.subLayerPaths = ["./solve.usda", _relative(Path(shot_path), out_dir)]
     if setup.default_prim:
         top.defaultPrim = setup.default_prim
-    written.append(_export(top, out_path))
+    written.append(_export(top, out_path, files))
     return written
 
 
@@ -219,8 +230,8 @@ def _new_layer(setup: ShotSetup) -> Sdf.Layer:
     return layer
 
 
-def _export(layer: Sdf.Layer, path: Path) -> Path:
-    export_layer(layer, path)
+def _export(layer: Sdf.Layer, path: Path, files: AtomicFiles) -> Path:
+    export_layer(layer, path, files)
     return path
 
 

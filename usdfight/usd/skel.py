@@ -25,11 +25,11 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 from scipy.spatial.transform import Rotation
 
-from usdfight.errors import BadInput, MalformedStage, UnreadableFile
-from usdfight.fileio import atomic_path
+from usdfight.errors import BadInput, MalformedStage, WriteFailed
+from usdfight.fileio import AtomicFiles, atomic_path
 from usdfight.motion.rotations import quat_apply, quat_mul, quat_normalize
 from usdfight.motion.skeleton import Clip, Skeleton, fk
-from usdfight.usd.stage import open_stage
+from usdfight.usd.stage import open_stage, quiet_usd_diagnostics
 
 log = logging.getLogger(__name__)
 
@@ -300,12 +300,25 @@ def authored_units(attribute: Usd.Attribute) -> tuple[str, float]:
     return up_axis, metres_per_unit
 
 
-def export_layer(layer: Sdf.Layer, path: str | os.PathLike) -> None:
-    """Export ``layer`` to ``path`` atomically (format from the suffix)."""
+def export_layer(layer: Sdf.Layer, path: str | os.PathLike,
+                 into: AtomicFiles | None = None) -> None:
+    """Export ``layer`` to ``path`` atomically (format from the suffix); with ``into``, as
+    one of a set of files replaced together (:func:`usdfight.fileio.atomic_files`)."""
+    if into is not None:
+        _export_to(layer, into.path(path), path)
+        return
     with atomic_path(path) as temp:
-        if not layer.Export(str(temp)):
-            raise UnreadableFile(f"{path}: USD could not write the layer; check the folder "
-                                 "is writable")
+        _export_to(layer, temp, path)
+
+
+def _export_to(layer: Sdf.Layer, temp: Path, path: str | os.PathLike) -> None:
+    """``layer.Export`` to ``temp``; :class:`WriteFailed` naming ``path`` when USD cannot."""
+    with quiet_usd_diagnostics():  # USD's own error text goes to the debug log
+        written = layer.Export(str(temp))
+    if not written:
+        raise WriteFailed(f"{path}: cannot write it (USD could not export the layer: the disk "
+                          "may be full or the folder not writable); free space or write "
+                          "elsewhere")
 
 
 # --- helpers ---------------------------------------------------------------------------
