@@ -2,10 +2,10 @@
 
 Exit codes (DESIGN.md): 0 success; 1 ``validate`` found problems; 2 bad input or usage (one
 line on stderr naming the file, line or prim and the fix, nothing written); 3 an internal
-error (one line asking to rerun with ``--debug``); 4 a required beat not met; 5 crowd workers
-kept dying (finished windows kept, rerun with ``--resume``); 130 interrupted (Ctrl-C), 143
-terminated (SIGTERM). SIGTERM is turned into :class:`~usdfight.errors.Terminated` while a
-verb runs, so pools, locks and temporary files are cleaned up on the way out.
+error (one line asking to rerun with ``--debug``); 5 crowd workers kept dying (finished
+windows kept, rerun with ``--resume``); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
+SIGTERM is turned into :class:`~usdfight.errors.Terminated` while a verb runs, so pools,
+locks and temporary files are cleaned up on the way out.
 
 Each verb is a pair of functions, ``_add_<verb>(subparsers)`` (which ends with
 ``parser.set_defaults(run=_run_<verb>)``) and ``_run_<verb>(args) -> int``; the ``_add_``

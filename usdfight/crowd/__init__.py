@@ -4,10 +4,11 @@ A crowd shot is solved in planning windows of ``fight:regroupInterval`` seconds;
 window start the fighters are split into fight groups of two to four of at most two teams
 (:mod:`~usdfight.crowd.grouping`), each group is solved with its own game tree
 (``usdfight.plan.solve_bout``) and joined to the last window (:mod:`~usdfight.crowd.windows`).
-The groups of a window run here, on a process pool or on Dask
+The groups of a window run here, on a process pool (:mod:`~usdfight.crowd.pool`, which
+replaces dying workers and leaves no process behind) or on Dask
 (:mod:`~usdfight.crowd.parallel`), or as farm tasks (:mod:`~usdfight.crowd.tasks`), and the
 result is the same bytes every way. :mod:`~usdfight.crowd.solve` drives it and keeps every
-completed window in a work folder so a killed solve resumes; :mod:`~usdfight.crowd.run` ties
+completed window in a work folder, verified by checksums, so a killed solve resumes; :mod:`~usdfight.crowd.run` ties
 it to a read shot for :mod:`usdfight.api` (``solve_shot``, ``plan_tasks``, ``solve_task``,
 ``assemble``), which the command line calls::
 

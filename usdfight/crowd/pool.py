@@ -28,6 +28,7 @@ import multiprocessing
 import os
 import signal
 import threading
+import time
 import traceback
 from collections import deque
 from dataclasses import dataclass
@@ -121,6 +122,8 @@ class _Worker:
     conn: Connection
     task: int | None = None
     solved: int = 0
+    since: float = 0.0
+    """``time.perf_counter()`` when the current task was sent."""
 
 
 class WorkerPool:
@@ -189,6 +192,7 @@ class WorkerPool:
                     index = waiting.popleft()
                     tries[index] += 1
                     worker.task = index
+                    worker.since = time.perf_counter()
                     try:
                         worker.conn.send((index, tasks[index]))
                     except (OSError, EOFError):
@@ -244,8 +248,9 @@ class WorkerPool:
                     f"the worker solving {where} {cause}, {tries[index]} times; finished "
                     "windows are kept: give the job more memory or fewer --workers and rerun "
                     "with --resume")
-            log.warning("the worker solving %s %s; solving it again on a fresh worker "
-                        "(try %d of %d)", where, cause, tries[index] + 1, TASK_TRIES)
+            log.warning("the worker solving %s %s after %.2f s on it; solving it again on a "
+                        "fresh worker (try %d of %d)", where, cause,
+                        time.perf_counter() - worker.since, tries[index] + 1, TASK_TRIES)
             waiting.appendleft(index)
         self.replaced += 1
         self._workers.append(self._spawn())

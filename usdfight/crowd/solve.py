@@ -8,7 +8,8 @@ state of every fighter (``stats["end_states"]``) starts it in the next window, w
 group it lands in, so an action in progress runs on and damage adds up. After each window the
 pieces are saved atomically to a work folder, so a solve killed at any moment continues
 with ``resume=True`` from the last completed window and gives the same bytes as one that
-never stopped. Farm tasks (:mod:`usdfight.crowd.tasks`) run one shard of one window each
+never stopped; every work file is verified (:class:`WorkFolder`) and a damaged one is solved
+again. Farm tasks (:mod:`usdfight.crowd.tasks`) run one shard of one window each
 and write the same files.
 
 Everything random is seeded from the shot seed, the window index and the group's prim
