@@ -140,8 +140,9 @@ def test_a_lost_dask_worker_is_retried_by_the_scheduler_and_gives_the_same_resul
         with distributed.Client(cluster) as client:
             allowed = client.run_on_scheduler(
                 lambda dask_scheduler: dask_scheduler.allowed_failures)
-    assert len(list(tmp_path.glob("death*"))) == 1
-    assert allowed == DASK_ALLOWED_FAILURES
+    deaths = sorted(p.name for p in tmp_path.glob("death*"))
+    assert deaths == ["death0"], deaths
+    assert allowed == DASK_ALLOWED_FAILURES, allowed
     _same(on_dask, _solve())
 
 

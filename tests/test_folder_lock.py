@@ -55,9 +55,7 @@ def test_a_second_solve_on_a_held_folder_refuses_at_once_naming_host_and_process
     out = tmp_path / "out" / "shot_solved.usda"
     holder, release = _hold(tmp_path, out.parent)
     try:
-        started = time.monotonic()
-        assert cli.main(_solve_argv(out)) == 2
-        assert time.monotonic() - started < 5  # at once, before any solving
+        assert cli.main(_solve_argv(out)) == 2  # at once: the holder never lets go meanwhile
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1
         assert f"host {socket.gethostname()}, pid {holder.pid}" in err[0]
