@@ -5,8 +5,8 @@ how many still finish byte-identical to an undisturbed solve, and what each faul
     python benchmarks/bench_faults.py --solves 5 --references 1
 
 Each solve is a real ``usdfight solve SHOT --workers N`` process; once its pool workers are
-up, one of them (chosen at random, seeded) is killed after a random delay within the
-undisturbed solve's pool time. The table lists, per solve, when the kill landed, whether
+up, one of them (chosen at random, seeded) is killed after a random delay within the first
+:data:`KILL_WITHIN` of the undisturbed solve's pool time. The table lists, per solve, when the kill landed, whether
 the worker was solving a group (then solved again), idle (then only replaced) or the pool
 closing (the kill after its last group: nothing lost), the work lost (how long the killed
 worker had been on its group, as the pool reports it), the exit code, whether every output
@@ -34,6 +34,9 @@ from pathlib import Path
 import psutil
 
 REPO = Path(__file__).resolve().parents[1]
+KILL_WITHIN = 0.6
+"""The kill comes within this share of the undisturbed pool time (a faster run on a shared
+machine may otherwise finish first: such a solve is listed as "no kill")."""
 
 
 def solve_argv(shot: str, out: Path, frames: str, workers: int, physics: bool) -> list[str]:
@@ -130,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         for index in range(args.solves):
             out = scratch / f"solve{index:02d}" / "out" / "brawl_solved.usda"
             run = run_solve(solve_argv(args.shot, out, args.frames, args.workers, args.physics),
-                            args.workers, rng.uniform(0.0, 0.8 * pool_time), rng)
+                            args.workers, rng.uniform(0.0, KILL_WITHIN * pool_time), rng)
             same = run["code"] == 0 and outputs(out.parent) == expected
             identical += same
             cost = run["wall"] - reference_wall
@@ -140,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
                 "no kill" if not run["killed"] else "closing"
             at = f"{run['killed'][1]:.2f}" if run["killed"] else "-"
             lost = sum(run["lost"])
-            losses.append(lost)
+            if run["killed"]:
+                losses.append(lost)
             print(f"| {index + 1} | {at} | {state} | {lost:.2f} | {run['code']} | "
                   f"{'yes' if same else 'NO'} | {run['wall']:.2f} | {cost:+.2f} |")
             if not same:
@@ -148,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(out.parent.parent, ignore_errors=True)
         print()
         print(f"{identical} of {args.solves} faulted solves finished byte-identical; "
-              f"{len(costs)} kills landed while the pool ran; work lost per fault median "
+              f"{len(costs)} kills landed while the pool ran; work lost per kill median "
               f"{statistics.median(losses) if losses else 0.0:.2f} s, max "
               f"{max(losses) if losses else 0.0:.2f} s; wall-time cost median "
               f"{statistics.median(costs) if costs else 0.0:+.2f} s, max "
