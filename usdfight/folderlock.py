@@ -125,6 +125,8 @@ def _try_create(lock: Path, owner: LockOwner) -> bool:
     private = lock.with_name(f"{lock.name}.{owner.token}")  # a name only this process uses
     try:
         _create_exclusive(private, data)
+    except FileNotFoundError:
+        return False  # the folder went meanwhile (its last holder removed it empty): retry
     except OSError as exc:
         raise write_failed(lock, exc) from exc
     try:
@@ -195,11 +197,13 @@ def folder_lock(folder: str | os.PathLike, wait: bool = False,
     folder = Path(folder)
     # folders made for the lock alone go again if nothing was written into them
     made = [f for f in (folder, *folder.parents) if not f.exists()]
-    ensure_folder(folder)
     lock = lock_file(folder)
     me = _this_process()
     told = False
-    while not _try_create(lock, me):
+    while True:
+        ensure_folder(folder)  # again each time: a holder leaving removes a folder it made
+        if _try_create(lock, me):
+            break
         owner = read_owner(folder)
         if owner is None:
             if lock.exists() and time.time() - lock.stat().st_mtime > 10 * POLL_S:
