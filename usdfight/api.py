@@ -182,9 +182,31 @@ def plan_shot(setup: records.ShotSetup, output: PathLike | None = None, *,
 
         with naming(setup.path):
             result = plan.solve_bout(setup.fighters, setup.libraries, frame_count, fps,
-                                     setup.seed, progress=frames_done)
+                                     setup.seed, progress=frames_done, beats=setup.beats)
     frames_done(frame_count)
+    if setup.beats and not result.beats:
+        result = _beats_reported(setup, result)
     return result
+
+
+def _beats_reported(setup: records.ShotSetup, result: records.BoutResult) -> records.BoutResult:
+    """``result`` with its beats' outcomes and ``beat`` events, read from its events (a
+    crowd solve does not steer toward beats: README, Directable fights)."""
+    import dataclasses
+
+    from usdfight.plan.beats import beat_event, outcomes
+
+    labels = {}
+    for fighter in setup.fighters:
+        for key in (fighter.library, fighter.reaction_library):
+            if key in setup.libraries:
+                for action in setup.libraries[key].actions:
+                    labels.setdefault((fighter.path, action.name), action.label)
+    done = outcomes(setup.beats, result.events, setup.fps, labels,
+                    [f.path for f in setup.fighters])
+    events = sorted(list(result.events) + [beat_event(d, setup.fps) for d in done],
+                    key=lambda e: (e.time, e.actor, e.kind))
+    return dataclasses.replace(result, events=events, beats=done)
 
 
 def write_solved(output: PathLike, shot: PathLike, setup: records.ShotSetup,
@@ -546,6 +568,15 @@ def _refuse_overwriting_inputs(out: Path, setup: records.ShotSetup, suffix: str)
 
 def _summary(out: Path, setup: records.ShotSetup, result: records.BoutResult) -> dict:
     """What ``--json`` prints for a solved shot."""
-    return {"output": str(out), "seed": setup.seed, "frames": [setup.start, setup.end],
-            "fighters": {m.fighter: m.summary_dict() for m in result.motions},
-            "events": len(result.events)}
+    summary = {"output": str(out), "seed": setup.seed, "frames": [setup.start, setup.end],
+               "fighters": {m.fighter: m.summary_dict() for m in result.motions},
+               "events": len(result.events)}
+    if setup.beats:
+        summary["beats"] = [done.as_dict(setup.start) for done in result.beats]
+        summary["beats_met"] = sum(done.met for done in result.beats)
+    return summary
+
+
+def unmet_required_beats(result: SolveResult) -> list[records.BeatOutcome]:
+    """The ``required`` beats ``result`` did not meet (``usdfight solve`` exits 4 for them)."""
+    return [done for done in result.result.beats if done.beat.required and not done.met]

@@ -21,7 +21,7 @@ import traceback
 import usdfight
 from usdfight import api
 from usdfight.cli_options import ProgressLines, add_frames, add_json, add_quiet, add_seed
-from usdfight.errors import BadUsage, UsdFightError
+from usdfight.errors import BadUsage, RequiredBeatsNotMet, UsdFightError
 
 EXIT_OK = 0
 EXIT_PROBLEMS = 1
@@ -177,7 +177,20 @@ def _run_solve(args: argparse.Namespace) -> int:
                             preview=args.preview, usda=args.usda, **settings)
     if args.json:
         _print_json(result.summary)
+    unmet = api.unmet_required_beats(result)
+    if unmet:
+        raise RequiredBeatsNotMet(
+            f"{len(unmet)} required beat(s) not met (output written): " + "; ".join(
+                f"{d.beat.path} ({d.beat.event} {d.beat.label or 'any'}, "
+                + ("nothing of the kind happened" if d.frame is None else
+                   f"nearest at frame {_shot_frame(result, d.frame):g}") + ")"
+                for d in unmet))
     return EXIT_OK
+
+
+def _shot_frame(result, frame: float) -> float:
+    """A frame index of ``result``'s bout as a time code of its shot."""
+    return result.setup.start + frame
 
 
 def _add_ingest(sub) -> None:

@@ -52,3 +52,10 @@ class SearchTooLarge(BadInput):
 
 class MissingExtra(BadInput):
     """An optional feature needs a package extra that is not installed."""
+
+
+class RequiredBeatsNotMet(UsdFightError):
+    """A solve wrote its output, but a ``required`` director's beat was not met (exit 4);
+    the message names every such beat."""
+
+    exit_code = 4

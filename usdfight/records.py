@@ -36,7 +36,9 @@ ALL_LABELS = tuple(label for labels in LABELS_BY_KIND.values() for label in labe
 HEIGHTS = ("high", "middle", "low", "none")
 DIRECTIONS = ("left", "right", "middle", "upwards", "none")
 RANGES = ("short", "long", "none")
-EVENT_KINDS = ("launch", "hit", "block", "dodge", "miss", "knockdown", "caught")
+EVENT_KINDS = ("launch", "hit", "block", "dodge", "miss", "knockdown", "caught", "beat")
+BEAT_EVENTS = ("hit", "block", "dodge", "miss", "knockdown", "launch")
+"""The event kinds a director's beat (:class:`Beat`) may ask for."""
 COUNTER_SOURCES = ("automatic", "expert")
 
 
@@ -275,6 +277,83 @@ class Event:
 
 
 @dataclass(frozen=True)
+class Beat:
+    """A director's beat (a ``FightBeat`` prim): ``actor`` makes an ``event`` happen on
+    ``target`` within ``frame ± tolerance``, or by ``by_frame``.
+
+    Frames are shot frame indices (0 is the first solved frame), so the planner needs no
+    time codes; :func:`usdfight.usd.shot.read_shot` converts. For a block or a dodge the
+    actor is the defender (as in :class:`Event`). A ``launch`` beat with a label is a pin:
+    that action starts on ``frame``.
+    """
+
+    path: str
+    """Prim path of the FightBeat."""
+    actor: str
+    """Prim path of the fighter who makes the event happen."""
+    target: str
+    """Prim path of the fighter it happens to."""
+    event: str
+    """One of :data:`BEAT_EVENTS`."""
+    label: str = ""
+    """Label of the actor's action, ``""`` for any action of the kind."""
+    frame: float = 0.0
+    """Frame index the event should happen on."""
+    tolerance: float = 12.0
+    """Frames either side of :attr:`frame` that still meet the beat."""
+    by_frame: float | None = None
+    """When set, the beat is met by the event happening on frame 0 to this one (inclusive)."""
+    required: bool = False
+    """An unmet required beat makes ``solve`` exit with code 4 (its output written)."""
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """The frames (first, last, inclusive) in which the event meets the beat."""
+        if self.by_frame is not None:
+            return (0.0, float(self.by_frame))
+        return (self.frame - self.tolerance, self.frame + self.tolerance)
+
+    @property
+    def pin(self) -> bool:
+        """Whether the beat forces its action to start on :attr:`frame`."""
+        return self.event == "launch" and bool(self.label) and self.by_frame is None
+
+
+@dataclass(frozen=True)
+class BeatOutcome:
+    """Whether a beat was met in a solved bout, and when."""
+
+    beat: Beat
+    met: bool
+    frame: float | None
+    """Frame index of the event that met it, or of the nearest matching event outside the
+    window (the nearest miss), ``None`` when nothing of the kind happened at all."""
+    action: str = ""
+    """Name of the action of that event."""
+
+    @property
+    def off_by(self) -> float | None:
+        """Frames between :attr:`frame` and the beat's window (0 when met)."""
+        if self.frame is None:
+            return None
+        first, last = self.beat.window
+        return float(max(first - self.frame, self.frame - last, 0.0))
+
+    def as_dict(self, start: float = 0.0) -> dict:
+        """The ``--json`` line of the beat (frames as time codes from ``start``)."""
+        beat = self.beat
+        return {"beat": beat.path, "actor": beat.actor, "target": beat.target,
+                "event": beat.event, "label": beat.label,
+                "frame": None if beat.by_frame is not None else start + beat.frame,
+                "tolerance": None if beat.by_frame is not None else beat.tolerance,
+                "by_frame": None if beat.by_frame is None else start + beat.by_frame,
+                "required": beat.required, "met": self.met,
+                "happened": None if self.frame is None or not self.met else start + self.frame,
+                "nearest_miss": None if self.frame is None or self.met else start + self.frame,
+                "off_by_frames": self.off_by, "action": self.action}
+
+
+@dataclass(frozen=True)
 class Launch:
     """One action a fighter launched in a solved bout."""
 
@@ -508,6 +587,8 @@ class BoutResult:
     """Frames per second of the motions."""
     stats: dict = field(default_factory=dict)
     """Search statistics (decisions, nodes, leaves, share pruned)."""
+    beats: list[BeatOutcome] = field(default_factory=list)
+    """Per director's beat of the bout, whether and when it was met (frames from its start)."""
 
 
 @dataclass(frozen=True)
@@ -568,6 +649,8 @@ class ShotSetup:
     """Absolute paths of every layer file the composed shot uses (never to be written)."""
     input_hash: str = ""
     """SHA-256 over the contents of :attr:`input_files` (not their paths), hex."""
+    beats: tuple[Beat, ...] = ()
+    """The shot's FightBeat prims (frames as indices from :attr:`start`), by prim path."""
 
     @property
     def frame_count(self) -> int:

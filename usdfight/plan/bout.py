@@ -23,6 +23,16 @@ import numpy as np
 
 from usdfight.errors import BadInput, EmptyLibrary, SearchTooLarge
 from usdfight.motion.skeleton import fk
+from usdfight.plan.beats import (
+    action_labels,
+    apply_pins,
+    beat_event,
+    is_met_by,
+    open_beats,
+    outcomes,
+    plan_beats,
+    root_filter,
+)
 from usdfight.plan.cache import PlannerCache
 from usdfight.plan.expansion import child, expand
 from usdfight.plan.features import ActionTable
@@ -273,7 +283,8 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                decision_log: list | None = None, progress=None,
                initial_states: dict[str, EndState] | None = None,
                search_frames: int | None = None, outcome_seed: int | None = None,
-               time_offset: float = 0.0, cache: PlannerCache | None = None) -> BoutResult:
+               time_offset: float = 0.0, cache: PlannerCache | None = None,
+               beats=None, frame_offset: float = 0.0) -> BoutResult:
     """Plan and synthesise a bout of ``frame_count`` frames at ``fps`` for ``fighters``.
 
     Returns one :class:`FighterMotion` per fighter (in the given order; root translation is
@@ -311,12 +322,22 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     ``cache`` keeps the action tables, counter matrices and measured takes for the caller's
     next bouts over the same libraries (a crowd solves many; see
     :class:`usdfight.plan.cache.PlannerCache`); by default they are measured for this bout.
+
+    ``beats`` (:class:`usdfight.records.Beat`, frames from the shot's first, ``frame_offset``
+    the shot frame of this bout's frame 0) are the director's beats: those whose two
+    fighters are in the bout steer the searches (:mod:`usdfight.plan.beats`: a beat term
+    and approach term in the involved fighters' trees, pruning in the beat's window, and at
+    the root, among the searched choices, the ones that meet an open beat with the real
+    outcome draw); pins cut the actor's action and launch theirs on their frame. The result's
+    :attr:`~usdfight.records.BoutResult.beats` says which were met, and when. Without beats
+    the bout is exactly the beat-free one.
     """
     if cache is None:
         cache = PlannerCache()
     ctx = make_context(fighters, libraries, frame_count, fps, beam=beam,
                        search_frames=search_frames, cache=cache)
     ctx.time_offset = float(time_offset)
+    ctx.beats = plan_beats(beats, ctx.paths, ctx.tables, fps, frame_offset)
     outcome_seed = seed if outcome_seed is None else outcome_seed
     tables = ctx.tables
     paths = ctx.paths
@@ -347,7 +368,14 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     totals = Stats()
     decisions = 0
     order = sorted(range(len(fighters)), key=lambda i: paths[i])
+    seen = 0
     while not state.caught:
+        if ctx.beats:
+            cut = list(state.avatars)
+            for i in apply_pins(ctx, cut, min(a.end for a in state.avatars)):
+                if segments[i]:
+                    segments[i][-1][1] = cut[i].end
+            state = State(tuple(cut), state.uses, state.caught)
         now = min(a.end for a in state.avatars)
         if now >= horizon - TIME_EPS:
             break
@@ -377,6 +405,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                 raise SearchTooLarge(f"{paths[c]}: one decision expanded {searcher.stats.nodes} "
                                      f"nodes, over the budget of {budget_nodes}; lower the "
                                      "style depth")
+            if ctx.beats and open_beats(ctx, c, now):
+                values = root_filter(ctx, c, values, _true_meets(ctx, state, c, exp, values,
+                                                                 outcome_seed))
             k = select(values, exp.candidates, style.temperature, rngs[c])
             choices[c] = int(exp.candidates[k])
             decisions += 1
@@ -397,6 +428,9 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                                       action=tables[c].actions[me.action].name,
                                       library=library, forced=forced))
         state = State(state.avatars, tuple(() for _ in fighters), state.caught)
+        for b in ctx.beats:
+            b.met = b.met or any(is_met_by(b, raw, ctx) for raw in raw_events[seen:])
+        seen = len(raw_events)
         if progress is not None:
             progress(min(int(now * fps), frame_count - 1))
         for i, avatar in enumerate(state.avatars):
@@ -445,7 +479,25 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
                                           history[i], carried, damage)
     stats["end_states"] = end_states
     log.debug("bout solved: %s", stats)
-    return BoutResult(motions=motions, events=events, fps=fps, stats=stats)
+    met = outcomes(beats, events, fps, action_labels(paths, tables), paths) if ctx.beats else []
+    if met:
+        events = sorted(events + [beat_event(done, fps) for done in met],
+                        key=lambda e: (e.time, e.actor, e.kind))
+    return BoutResult(motions=motions, events=events, fps=fps, stats=stats, beats=met)
+
+
+def _true_meets(ctx: Context, state: State, chooser: int, exp, values: np.ndarray,
+                outcome_seed: int) -> np.ndarray:
+    """``(m,)`` whether each searched root choice meets an open beat when played in the bout
+    (the real state and the real outcome draws), for :func:`usdfight.plan.beats.root_filter`."""
+    out = np.zeros(len(exp.candidates), dtype=bool)
+    if exp.beat_meets is None:
+        return out
+    for k in np.flatnonzero(np.isfinite(values) & exp.beat_meets):
+        real = expand(ctx, state, chooser, root=chooser, candidates=exp.candidates[k:k + 1],
+                      prune=False, outcome_seed=outcome_seed)
+        out[k] = bool(real.beat_meets is not None and real.beat_meets[0])
+    return out
 
 
 def _events(raw: list[tuple], ctx: Context, horizon: float) -> list[Event]:

@@ -51,6 +51,11 @@ where, for the edge's chooser, J is its full objective for the chosen action
 (:mod:`usdfight.plan.objective`) and damage terms are added for every avatar a hit resolved
 on this edge gives or receives. A leaf's value is the sum over its path (Eq. 5, summed by
 :mod:`usdfight.plan.search`).
+
+**Beats (issue 19).** With a director's beats open at a node (``ctx.beats``), the chooser
+scores the beat's fighter instead of its nearest opponent, its edges carry the beat term and
+the approach term, and the beat's pruning applies (:mod:`usdfight.plan.beats`); without
+beats nothing of this runs.
 """
 
 from __future__ import annotations
@@ -63,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usdfight.analysis.counters import DODGE_LABELS
-from usdfight.plan import kernels
+from usdfight.plan import beats, kernels
 from usdfight.plan.features import RANGE_CODES, ActionTable
 from usdfight.plan.objective import damage_weights
 from usdfight.plan.pruning import plausible
@@ -167,6 +172,8 @@ class Expansion:
     catch_time: np.ndarray
     aim: np.ndarray
     """``(m,)`` aim turn of each candidate about the launch point, radians."""
+    beat_meets: np.ndarray | None = None
+    """``(m,)`` whether each candidate's edge meets an open beat (``None``: no beat open)."""
 
 
 def outcome_draw(seed: int, attacker: str, target: str, hit_time: float) -> float:
@@ -215,6 +222,9 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             d = (ex - x0) ** 2 + (ez - z0) ** 2
             if d < best:
                 best, target = d, e
+    if ctx.beats:
+        wanted = beats.beat_target(ctx, chooser, t)
+        target = wanted if wanted >= 0 else target
     opp = state.avatars[target]
     opp_table = ctx.tables[target]
     _, _, opp_torso, opp_hips = ctx.poses.samples(opp_table, opp)
@@ -242,6 +252,14 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             sel = np.flatnonzero(keep)
             cand, geo, striking = cand[sel], geo[:, sel], striking[sel]
             m = kept
+    if ctx.beats and prune and not forced and m > 1 and not probe:
+        keep = beats.prune_mask(ctx, chooser, t, cand)
+        if not keep.all():
+            if stats is not None:
+                stats.pruned += m - int(np.count_nonzero(keep))
+            sel = np.flatnonzero(keep)
+            cand, geo, striking = cand[sel], geo[:, sel], striking[sel]
+            m = len(cand)
     points = ctx.checkpoints[chooser]
     checkpoint = _NO_POINT
     if points is not None and me.checkpoint < len(points):
@@ -330,12 +348,18 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             else:
                 gain = opp_sign * ctx.styles[target].wd_plus_short - sign * style.wd_minus
             value = value + np.where(caught, gain * CATCH_DAMAGE, 0.0)
+    beat_meets = None
+    if ctx.beats:
+        add, beat_meets = beats.steer(ctx, chooser, root, t, cand, geo, own_hit, own_resolved,
+                                      own_lands, own_touches, own_damage, target, incoming,
+                                      KNOCKDOWN_HIT)
+        value = value + add
     return Expansion(chooser=chooser, time=t, candidates=cand, value=value,
                      launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, own_touches=own_touches,
                      own_cancelled=own_cancelled, incoming=incoming, caught=caught,
-                     catch_time=catch_time, aim=aim)
+                     catch_time=catch_time, aim=aim, beat_meets=beat_meets)
 
 
 def _guard_share(avatar: Avatar, table: ActionTable) -> float:

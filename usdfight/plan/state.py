@@ -170,6 +170,9 @@ class Context:
     window of a crowd solve draws what one long bout draws."""
     poses: PoseMemo = field(default_factory=PoseMemo)
     """Sampled positions and end poses of the avatar states the search meets."""
+    beats: list = field(default_factory=list)
+    """The director's beats of the bout (:class:`usdfight.plan.beats.PlanBeat`); empty: the
+    search is exactly the beat-free one."""
 
 
 @dataclass(frozen=True)

@@ -188,7 +188,7 @@ def events_layer(setup: ShotSetup, events: list[Event]) -> Sdf.Layer:
         _uniform(spec, "fight:kind", Sdf.ValueTypeNames.Token, event.kind)
         _uniform(spec, "fight:action", Sdf.ValueTypeNames.String, event.action)
         _uniform(spec, "fight:damage", Sdf.ValueTypeNames.Float, float(event.damage))
-        if event.kind in ("block", "dodge"):
+        if event.kind in ("block", "dodge", "beat"):
             _uniform(spec, "fight:attack", Sdf.ValueTypeNames.String, event.attack)
             _uniform(spec, "fight:effectiveness", Sdf.ValueTypeNames.Float,
                      float(event.effectiveness))

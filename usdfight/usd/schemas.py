@@ -32,7 +32,7 @@ PLUGIN_NAME = "usdFight"
 PLUGIN_PATH_VARIABLE = "PXR_PLUGINPATH_NAME"
 """Environment variable USD reads plugin folders from (``os.pathsep`` separated)."""
 TYPED_SCHEMAS = ("FightMotionLibrary", "FightPoseNode", "FightAction", "FightCounter",
-                 "FightStyle", "FightShot", "FightEvent")
+                 "FightStyle", "FightShot", "FightEvent", "FightBeat")
 """Prim type names of the concrete typed schemas."""
 API_SCHEMAS = ("FightAvatarAPI",)
 """Names of the single-apply API schemas."""

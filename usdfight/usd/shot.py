@@ -19,7 +19,8 @@ fighters overlapping at the start (closer than
 :data:`usdfight.rules.MIN_START_SEPARATION_M`). Which
 libraries may lack attacks (runners in a chase) is the planner's call
 (:func:`usdfight.plan.solve_bout`). A fighter without ``fight:team`` is a team of its own
-(its prim path).
+(its prim path). ``FightBeat`` prims are read and checked by :mod:`usdfight.usd.beats`
+(a beat naming a fighter the shot does not solve is refused too).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from usdfight.errors import BadInput, EmptyLibrary, MalformedStage, SearchTooLar
 from usdfight.motion.rotations import quat_apply, quat_inv, yaw_of
 from usdfight.records import Fighter, FighterRig, MotionLibrary, ShotSetup, Style
 from usdfight.rules import MAX_REACTION_TIME, MAX_SEARCH_DEPTH, check_start_separation
+from usdfight.usd.beats import read_beats
 from usdfight.usd.skel import up_axis_rotation
 from usdfight.usd.stage import (
     missing_unit_metadata,
@@ -119,6 +121,13 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
     check_start_separation(fighters)
     libraries = {key: read_library(stage, key) for key in library_paths}
     _check_reactions(fighters, libraries)
+    beats = read_beats(stage, start, end)
+    solved = {f.path for f in fighters}
+    for beat in beats:
+        for who in (beat.actor, beat.target):
+            if who not in solved:
+                raise MalformedStage(f"{beat.path}: {who} is not one of the shot's fighters "
+                                     "(fight:fighters); add it or point the beat elsewhere")
     default_prim = stage.GetDefaultPrim()
     input_files = _layer_files(stage)
     return ShotSetup(
@@ -128,7 +137,7 @@ def read_shot(path: str | os.PathLike, frames: tuple[float, float] | None = None
         metres_per_unit=metres_per_unit, seed=shot_seed,
         default_prim=default_prim.GetName() if default_prim else "",
         shot_prim=str(shot_prim.GetPath()) if shot_prim else "", settings=settings, rigs=rigs,
-        input_files=input_files, input_hash=_contents_hash(input_files))
+        input_files=input_files, input_hash=_contents_hash(input_files), beats=beats)
 
 
 def _body_radii(prim: Usd.Prim, metres_per_unit: float) -> tuple[tuple[str, float], ...]:

@@ -3,7 +3,7 @@
 :func:`validate_stage` runs the usdFight checks (schemas registered, fighters bound to a
 library and a style, relationships to existing prims, action frame ranges, tokens inside
 ``allowedTokens``, counters pairing attacks with defenses, non-negative weights, search
-depth, shot settings, root-layer unit metadata) plus every error of ``pxr.UsdValidation``
+depth, shot settings, beats (:mod:`usdfight.usd.beats`), root-layer unit metadata) plus every error of ``pxr.UsdValidation``
 (:func:`usd_validation_problems`, reused by the solver's output tests) on the composed
 stage. :func:`validate_file` opens a file first; unreadable files raise
 :class:`~usdfight.errors.UnreadableFile` for the caller to report (exit 2).
@@ -20,6 +20,7 @@ from pxr import Sdf, Tf, Usd, UsdSkel, UsdValidation
 
 from usdfight.errors import MalformedStage
 from usdfight.records import ALL_LABELS, ATTACK_LABELS, DEFENSE_LABELS, LABELS_BY_KIND
+from usdfight.usd.beats import beat_problems
 from usdfight.usd.schemas import API_SCHEMAS, TYPED_SCHEMAS, registration_problem
 from usdfight.usd.stage import (
     missing_unit_metadata,
@@ -326,6 +327,20 @@ def _shots(stage: Usd.Stage) -> list[Problem]:
     return problems
 
 
+def _beats(stage: Usd.Stage) -> list[Problem]:
+    """Beats name two fighters, a known event, a label the actor has, a frame in the shot
+    (:func:`usdfight.usd.beats.beat_problems`)."""
+    start = end = None
+    shots = _fight_prims(stage, "FightShot")
+    if shots:
+        start = number_value(shots[0], "fight:startFrame")
+        end = number_value(shots[0], "fight:endFrame")
+    elif stage.HasAuthoredTimeCodeRange():
+        start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    return [Problem(path, check, message)
+            for path, check, message in beat_problems(stage, start, end)]
+
+
 def _units(stage: Usd.Stage) -> list[Problem]:
     """The root layer authors upAxis, metersPerUnit and timeCodesPerSecond."""
     return [Problem("/", "missingUnits",
@@ -339,7 +354,7 @@ def validate_stage(stage: Usd.Stage, file: str = "") -> list[Problem]:
     problems = _registration(stage)
     if not problems or all(p.check != "schemasNotRegistered" for p in problems):
         for check in (_fighters, _missing_targets, _actions, _tokens, _counters, _styles,
-                      _shots):
+                      _shots, _beats):
             problems += check(stage)
     unit_problems = _units(stage)
     missing = set(missing_unit_metadata(stage))
