@@ -14,12 +14,18 @@ the fighters involved, never by editing the result afterwards:
   defense; a launch) adds :data:`W_BEAT` to the value of the fighter who makes it happen
   (signed by team like its own objective, :func:`steer`), so a tree looks for lines that
   meet the beat within its depth.
-- *Pruning*: inside the window, the target of a ``hit`` or ``knockdown`` beat does not
-  choose defenses against the actor (its guard still works), and the attacker of a
+- *Pruning*: in the lead window, the target of a ``hit`` or ``knockdown`` beat chooses
+  neither defenses nor attacks (it sets itself up: an attack of its own would put the
+  actor in a hit reaction through the window), and the attacker of a
   ``block`` or ``dodge`` beat (the beat's target) drops its non-attacks when it has an
   attack; at the bout's root (:func:`root_filter`) a chooser whose searched choices include
   one that meets an open beat now, with the real outcome draw of its strike, keeps only
   those.
+- *The scripted exchange*: around a ``hit`` or ``knockdown`` beat's window (strikes of
+  the actor launched from :data:`GUARD_LEAD` before it opens until it closes) its target
+  neither raises its guard nor covers up against the actor: the victim lets the beat land,
+  in the search and in the bout alike (the same rule both ways, so the search predicts
+  what the bout plays).
 - *Pins*: a ``launch`` beat with a label forces that action on its frame: whatever the actor
   is doing then is cut at the pin's time and the pinned action is launched there (a hit
   reaction in progress is cut too; an impact of the cut action still to come is dropped).
@@ -37,16 +43,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from usdfight.plan import kernels
-from usdfight.plan.state import TIME_EPS
+from usdfight.plan.state import BODY_RADIUS, TIME_EPS
 from usdfight.records import Beat, BeatOutcome, Event
 
-W_BEAT = 40.0
-"""Value of an edge that meets a beat, in objective units (a strong hit is about 10)."""
-W_NEAR = 4.0
-"""Weight of the squared distance beyond the beat actions' reach in the lead window,
-per square metre."""
+W_BEAT = 20.0
+"""Value of an edge that meets a beat, as damage (metres per second, a strong hit is about
+10) weighed by the largest damage weight of the fighter who makes it happen
+(:func:`damage_scale`), so the beat outweighs what its style gains by fighting on."""
+W_NEAR = 1.0
+"""Weight of the squared distance beyond the beat actions' reach in the lead window, per
+square metre and per unit of the chooser's distance weight ``w_r`` (at least 1)."""
 LEAD = 1.5
 """How long before a beat's window opens its actor starts closing in, seconds."""
+W_SLOT = 3.0
+"""Value of an action in the lead window that ends in a slot: a beat action launched next
+would make the event inside the window (less as the slot is off, to zero at
+:data:`SLOT_SPAN`), as damage weighed like :data:`W_BEAT`."""
+GUARD_LEAD = 0.6
+"""Strikes launched this long before a hit beat's window opens (or later, until it closes)
+find the beat's target with its guard down, seconds (a strike's hit time is under it)."""
+SLOT_SPAN = 0.5
+"""How far off the window a slot still earns something, seconds."""
 
 _STRIKES = ("hit", "knockdown", "miss")
 _STOPS = ("block", "dodge")
@@ -70,6 +87,10 @@ class PlanBeat:
     """Pinned action index in the actor's table, ``-1`` when the beat is not a pin."""
     pin_time: float = math.inf
     """When the pinned action starts, seconds."""
+    leads: np.ndarray | None = None
+    """``(n,)`` bool over the actor's table: actions after which a beat action may follow."""
+    hit_time: float = 0.0
+    """Median time from launch to the event of the beat's actions, seconds."""
     met: bool = False
 
 
@@ -97,13 +118,26 @@ def plan_beats(beats, paths: list[str], tables, fps: float,
         effector = np.asarray(table.effector_at_hit)[wanted]
         reach = float(np.median(np.hypot(effector[:, 0], effector[:, 2]))) if len(effector) \
             else 0.8
+        leads = np.array([bool(wanted[np.asarray(nxt, dtype=int)].any())
+                          for nxt in table.successors])
+        hits = np.asarray(table.hit_time)[wanted]
+        hits = hits[np.isfinite(hits)]
         pin = -1
         if beat.pin and wanted.any():
             pin = int(np.flatnonzero(wanted)[0])
         out.append(PlanBeat(beat, actor, target, wanted,
                             (first - frame_offset - 0.5) / fps, (last - frame_offset + 0.5) / fps,
-                            reach, pin, (beat.frame - frame_offset) / fps))
+                            reach, pin, (beat.frame - frame_offset) / fps, leads,
+                            float(np.median(hits)) if len(hits) and beat.event != "launch"
+                            else 0.0))
     return out
+
+
+def damage_scale(style) -> float:
+    """The largest of a style's damage weights (at least 1): what one metre per second of
+    damage is worth to it."""
+    return max(float(style.wd_plus_short), float(style.wd_plus_long), float(style.wd_minus),
+               1.0)
 
 
 def open_beats(ctx, chooser: int, t: float):
@@ -113,13 +147,21 @@ def open_beats(ctx, chooser: int, t: float):
 
 
 def beat_target(ctx, chooser: int, t: float) -> int:
-    """The opponent the chooser's open beat names, ``-1`` when it has none."""
+    """The opponent the chooser's open beat names (its actor or target), ``-1`` when none."""
     for b in open_beats(ctx, chooser, t):
-        if b.actor == chooser and b.target in ctx.opponents[chooser]:
-            return b.target
-        if b.target == chooser and b.beat.event in _STOPS and b.actor in ctx.opponents[chooser]:
-            return b.actor
+        other = b.target if b.actor == chooser else b.actor
+        if other in ctx.opponents[chooser]:
+            return other
     return -1
+
+
+def opens_guard(ctx, attacker: int, defender: int, t: float) -> bool:
+    """Whether ``defender`` lowers its guard (and does not cover up) against ``attacker``'s
+    strikes launched at ``t``: an open hit or knockdown beat of the two whose window starts
+    less than :data:`GUARD_LEAD` after ``t`` and has not closed."""
+    return any(not b.met and b.actor == attacker and b.target == defender
+               and b.beat.event in ("hit", "knockdown")
+               and b.first - GUARD_LEAD - TIME_EPS <= t <= b.last + TIME_EPS for b in ctx.beats)
 
 
 def prune_mask(ctx, chooser: int, t: float, cand: np.ndarray) -> np.ndarray:
@@ -130,14 +172,15 @@ def prune_mask(ctx, chooser: int, t: float, cand: np.ndarray) -> np.ndarray:
         if b.target != chooser:
             continue
         if b.beat.event in ("hit", "knockdown"):
-            keep &= kinds != kernels.DEFENSE_KIND
+            keep &= (kinds != kernels.DEFENSE_KIND) & (kinds != kernels.ATTACK_KIND)
         elif b.beat.event in _STOPS and (kinds == kernels.ATTACK_KIND).any():
             keep &= kinds == kernels.ATTACK_KIND
     return keep if keep.any() else np.ones(len(cand), dtype=bool)
 
 
 def meets(b: PlanBeat, chooser: int, t: float, cand: np.ndarray, own_hit, own_resolved,
-          own_lands, own_touches, own_damage, target: int, incoming, knockdown: float):
+          own_lands, own_touches, own_damage, target: int, incoming, knockdown: float,
+          reach_gap):
     """``(m,)`` whether each candidate's edge makes beat ``b`` happen (as far as the edge knows)."""
     m = len(cand)
 
@@ -152,10 +195,14 @@ def meets(b: PlanBeat, chooser: int, t: float, cand: np.ndarray, own_hit, own_re
             out = mine & inside(np.full(m, t))
         elif event in _STRIKES and target == b.target:
             when = inside(own_hit) & mine
+            if event in ("hit", "knockdown"):
+                # A strike the opponent's known motion does not cover yet is resolved later:
+                # it counts when it is on its way to the body.
+                out = when & ~own_resolved & (reach_gap <= BODY_RADIUS)
             if event == "hit":
-                out = when & own_resolved & own_lands
+                out = out | (when & own_resolved & own_lands)
             elif event == "knockdown":
-                out = when & own_resolved & own_lands & (own_damage >= knockdown)
+                out = out | (when & own_resolved & own_lands & (own_damage >= knockdown))
             else:
                 out = when & own_resolved & ~own_touches
         elif event in _STOPS:
@@ -188,14 +235,25 @@ def steer(ctx, chooser: int, root: int, t: float, cand: np.ndarray, geo: np.ndar
     met = np.zeros(m, dtype=bool)
     for b in open_beats(ctx, chooser, t):
         hit = meets(b, chooser, t, cand, own_hit, own_resolved, own_lands, own_touches,
-                    own_damage, target, incoming, knockdown)
+                    own_damage, target, incoming, knockdown, geo[kernels.REACH_GAP])
         sign = 1.0 if ctx.teams[b.actor] == ctx.teams[root] else -1.0
-        add += sign * W_BEAT * hit
+        worth = damage_scale(ctx.styles[b.actor])
+        add += sign * W_BEAT * worth * hit
         met |= hit
-        if chooser == b.actor and b.beat.event != "launch" and target == b.target:
+        own = 1.0 if ctx.teams[chooser] == ctx.teams[root] else -1.0
+        if b.beat.event != "launch" and target in (b.target, b.actor):
             gap = np.hypot(geo[kernels.END_X] - geo[kernels.OPP_X],
                            geo[kernels.END_Z] - geo[kernels.OPP_Z]) - b.reach
-            add -= sign * W_NEAR * np.maximum(gap, 0.0) ** 2
+            add -= own * W_NEAR * max(float(ctx.styles[chooser].w_r), 1.0) \
+                * np.maximum(gap, 0.0) ** 2
+        if chooser != b.actor:
+            continue
+        # Timing: an action ending when a beat action launched next would make the event
+        # inside the window (and after which one may follow) is a slot worth taking.
+        when = t + geo[kernels.DURATION] + b.hit_time
+        off = np.maximum(np.maximum(b.first - when, when - b.last), 0.0)
+        add += sign * W_SLOT * worth * np.maximum(1.0 - off / SLOT_SPAN, 0.0) \
+            * b.leads[cand] * ~hit
     return add, met
 
 

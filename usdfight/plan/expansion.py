@@ -125,6 +125,10 @@ block)."""
 _GUARD = np.array([GUARD_EFFECTIVENESS, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW,
                    GUARD_WHILE_ATTACKING, COVER_UP_EFFECTIVENESS])
 """The guard constants as the kernels take them (order: :func:`kernels.guard_share`)."""
+_OPEN_GUARD = np.array([0.0, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW, GUARD_WHILE_ATTACKING,
+                        0.0])
+"""The same with neither guard nor cover-up taking anything off: a beat's target letting
+the beat land (:func:`usdfight.plan.beats.opens_guard`)."""
 
 _NO_POINT = np.zeros(0)
 _NO_USES = np.zeros(0, dtype=np.int64)
@@ -287,7 +291,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         not state.caught, matrix_e,
         matrix_w, opp.action, countered, BODY_RADIUS, TIME_EPS, table.guard_cover,
         opp_table.hand_height[opp.action],
-        _guard_share(opp, opp_table), _GUARD, draw)
+        _guard_share(opp, opp_table),
+        _OPEN_GUARD if ctx.beats and beats.opens_guard(ctx, chooser, target, t) else _GUARD, draw)
     own_hit, own_damage, own_effect, own_expected = own
     own_resolved, own_lands, own_touches = own_flags
     # (ii) enemies' pending attacks against the chooser's candidates.
@@ -308,7 +313,9 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             t + style.reaction_time if me.reacting else me.covered_until,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
             float(otab.impact_speed[other.action]), BODY_RADIUS, TIME_EPS,
-            float(otab.guard_cover[other.action]), table.hand_height, table.kind, _GUARD, draw)
+            float(otab.guard_cover[other.action]), table.hand_height, table.kind,
+            _OPEN_GUARD if ctx.beats and beats.opens_guard(ctx, e, chooser, other.start)
+            else _GUARD, draw)
         incoming.append([e, other.hit, resolved, lands, damage, effect, touches, None, expected])
     # Who interrupts whom: the earlier landing hit cancels the later (ties: both land); a
     # blocked, dodged or missed strike interrupts nothing.
