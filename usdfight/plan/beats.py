@@ -11,9 +11,10 @@ the fighters involved, never by editing the result afterwards:
   opens. Outside the lead window nothing changes: styles are untouched.
 - *Beat term*: every edge of any tree on which the beat's event happens inside its window
   (a strike of the beat's label landing, missing, knocking down, or stopped by the actor's
-  defense; a launch) adds :data:`W_BEAT` to the value of the fighter who makes it happen
-  (signed by team like its own objective, :func:`steer`), so a tree looks for lines that
-  meet the beat within its depth.
+  defense; a launch) adds :data:`W_BEAT` to the value in the trees of the beat's two
+  fighters (both want it: the target lets it happen), and counts for the actor's team in
+  any other tree (:func:`steer`), so a tree looks for lines that meet the beat within its
+  depth.
 - *Pruning*: in the lead window, the target of a ``hit`` or ``knockdown`` beat chooses
   neither defenses nor attacks (it sets itself up: an attack of its own would put the
   actor in a hit reaction through the window), and the attacker of a
@@ -50,15 +51,21 @@ W_BEAT = 20.0
 """Value of an edge that meets a beat, as damage (metres per second, a strong hit is about
 10) weighed by the largest damage weight of the fighter who makes it happen
 (:func:`damage_scale`), so the beat outweighs what its style gains by fighting on."""
-W_NEAR = 1.0
+W_NEAR = 2.0
 """Weight of the squared distance beyond the beat actions' reach in the lead window, per
-square metre and per unit of the chooser's distance weight ``w_r`` (at least 1)."""
+square metre, as damage weighed by the chooser's :func:`damage_scale`."""
+SLOT_REACH = 0.2
+"""An action ends in a slot only when it ends at most this much beyond the beat actions'
+reach from the other fighter, metres."""
 LEAD = 1.5
 """How long before a beat's window opens its actor starts closing in, seconds."""
 W_SLOT = 3.0
 """Value of an action in the lead window that ends in a slot: a beat action launched next
 would make the event inside the window (less as the slot is off, to zero at
 :data:`SLOT_SPAN`), as damage weighed like :data:`W_BEAT`."""
+TRUST = 0.0
+"""A beat strike still to be resolved counts as meeting the beat when it would reach the
+target's last known body within this, metres (the target sets itself up)."""
 GUARD_LEAD = 0.6
 """Strikes launched this long before a hit beat's window opens (or later, until it closes)
 find the beat's target with its guard down, seconds (a strike's hit time is under it)."""
@@ -164,6 +171,16 @@ def opens_guard(ctx, attacker: int, defender: int, t: float) -> bool:
                and b.first - GUARD_LEAD - TIME_EPS <= t <= b.last + TIME_EPS for b in ctx.beats)
 
 
+def kept_anyway(ctx, chooser: int, t: float, cand: np.ndarray) -> np.ndarray:
+    """``(m,)`` the actor's beat actions, which the pruning rules keep in the lead window
+    (an out-of-reach beat strike is still searched: the other fighter may come to it)."""
+    keep = np.zeros(len(cand), dtype=bool)
+    for b in open_beats(ctx, chooser, t):
+        if b.actor == chooser and b.beat.event != "launch":
+            keep |= b.actions[cand]
+    return keep
+
+
 def prune_mask(ctx, chooser: int, t: float, cand: np.ndarray) -> np.ndarray:
     """``(m,)`` which candidates the beat rules keep (module docstring, *Pruning*)."""
     keep = np.ones(len(cand), dtype=bool)
@@ -197,8 +214,9 @@ def meets(b: PlanBeat, chooser: int, t: float, cand: np.ndarray, own_hit, own_re
             when = inside(own_hit) & mine
             if event in ("hit", "knockdown"):
                 # A strike the opponent's known motion does not cover yet is resolved later:
-                # it counts when it is on its way to the body.
-                out = when & ~own_resolved & (reach_gap <= BODY_RADIUS)
+                # it counts when it is on its way to the body (within TRUST of it: the
+                # target closes in, its approach term says so).
+                out = when & ~own_resolved & (reach_gap <= BODY_RADIUS + TRUST)
             if event == "hit":
                 out = out | (when & own_resolved & own_lands)
             elif event == "knockdown":
@@ -236,16 +254,19 @@ def steer(ctx, chooser: int, root: int, t: float, cand: np.ndarray, geo: np.ndar
     for b in open_beats(ctx, chooser, t):
         hit = meets(b, chooser, t, cand, own_hit, own_resolved, own_lands, own_touches,
                     own_damage, target, incoming, knockdown, geo[kernels.REACH_GAP])
-        sign = 1.0 if ctx.teams[b.actor] == ctx.teams[root] else -1.0
+        # The two fighters of a beat both want it in their own trees (the target lets it
+        # happen); anyone else's tree weighs it for the actor's team.
+        sign = 1.0 if root in (b.actor, b.target) or ctx.teams[b.actor] == ctx.teams[root] \
+            else -1.0
         worth = damage_scale(ctx.styles[b.actor])
         add += sign * W_BEAT * worth * hit
         met |= hit
         own = 1.0 if ctx.teams[chooser] == ctx.teams[root] else -1.0
+        gap = np.zeros(m)
         if b.beat.event != "launch" and target in (b.target, b.actor):
-            gap = np.hypot(geo[kernels.END_X] - geo[kernels.OPP_X],
-                           geo[kernels.END_Z] - geo[kernels.OPP_Z]) - b.reach
-            add -= own * W_NEAR * max(float(ctx.styles[chooser].w_r), 1.0) \
-                * np.maximum(gap, 0.0) ** 2
+            gap = np.maximum(np.hypot(geo[kernels.END_X] - geo[kernels.OPP_X],
+                                      geo[kernels.END_Z] - geo[kernels.OPP_Z]) - b.reach, 0.0)
+            add -= own * W_NEAR * damage_scale(ctx.styles[chooser]) * gap ** 2
         if chooser != b.actor:
             continue
         # Timing: an action ending when a beat action launched next would make the event
@@ -253,7 +274,7 @@ def steer(ctx, chooser: int, root: int, t: float, cand: np.ndarray, geo: np.ndar
         when = t + geo[kernels.DURATION] + b.hit_time
         off = np.maximum(np.maximum(b.first - when, when - b.last), 0.0)
         add += sign * W_SLOT * worth * np.maximum(1.0 - off / SLOT_SPAN, 0.0) \
-            * b.leads[cand] * ~hit
+            * (b.leads[cand] & ~hit & (gap <= SLOT_REACH))
     return add, met
 
 
@@ -331,7 +352,8 @@ def root_filter(ctx, chooser: int, values: np.ndarray, true_meets: np.ndarray) -
 
 
 def apply_pins(ctx, avatars: list, now: float) -> list[int]:
-    """Cut the actions of pinned actors at their pins' times (module docstring, *Pins*).
+    """Cut the actions of pinned actors at their pins' times (module docstring, *Pins*):
+    pins from ``now`` (the last decision instant) on.
 
     ``avatars`` (a list) is changed in place; returns the avatars cut or forced.
     """

@@ -369,10 +369,11 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
     decisions = 0
     order = sorted(range(len(fighters)), key=lambda i: paths[i])
     seen = 0
+    decided = -math.inf  # the last decision instant
     while not state.caught:
         if ctx.beats:
             cut = list(state.avatars)
-            for i in apply_pins(ctx, cut, min(a.end for a in state.avatars)):
+            for i in apply_pins(ctx, cut, decided):
                 if segments[i]:
                     segments[i][-1][1] = cut[i].end
             state = State(tuple(cut), state.uses, state.caught)
@@ -380,6 +381,7 @@ def solve_bout(fighters: list[Fighter], libraries: dict[str, MotionLibrary], fra
         if now >= horizon - TIME_EPS:
             break
         choosers = [i for i in order if state.avatars[i].end <= now + TIME_EPS]
+        decided = now
         choices = {}
         for c in choosers:
             me = state.avatars[c]

@@ -249,6 +249,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         keep = plausible(ctx, state, chooser, cand, geo, striking, x0, z0, stats, probe)
         if keep is None:
             return None
+        if ctx.beats:
+            keep = keep | beats.kept_anyway(ctx, chooser, t, cand)
         kept = int(np.count_nonzero(keep))
         if 0 < kept < m:
             if stats is not None:
