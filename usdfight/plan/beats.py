@@ -351,6 +351,12 @@ def root_filter(ctx, chooser: int, values: np.ndarray, true_meets: np.ndarray) -
 
 
 
+def pinned(ctx, actor: int, action: int, t: float) -> bool:
+    """Whether ``actor`` launching ``action`` at ``t`` is a pin (not a hit reaction)."""
+    return any(b.actor == actor and b.pin == action and abs(b.pin_time - t) <= TIME_EPS
+               for b in ctx.beats)
+
+
 def apply_pins(ctx, avatars: list, now: float) -> list[int]:
     """Cut the actions of pinned actors at their pins' times (module docstring, *Pins*):
     pins from ``now`` (the last decision instant) on.

@@ -499,7 +499,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
     pending = float(exp.own_hit[k]) if not exp.own_resolved[k] else math.inf
     covered = t + ctx.styles[c].reaction_time if me_old.reacting else me_old.covered_until
     me = Avatar(x0, z0, h0, a, t, float(exp.end[k]), hit=pending, target=exp.target,
-                forced=forced_next, checkpoint=checkpoint, reacting=me_old.forced >= 0,
+                forced=forced_next, checkpoint=checkpoint,
+                reacting=me_old.forced >= 0 and not (ctx.beats and beats.pinned(ctx, c, a, t)),
                 covered_until=covered)
     if events is not None:
         events.append((t, "launch", c, -1, a, 0.0, (x0, 0.0, z0), (0.0, 0.0, 0.0)))
