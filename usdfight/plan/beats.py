@@ -5,10 +5,13 @@ target inside a window of frames. The planner meets it ahead of time, in the gam
 the fighters involved, never by editing the result afterwards:
 
 - *Lead window*: from :data:`LEAD` seconds before the beat's window opens until it closes,
-  the actor scores its target (the beat's target, not its nearest opponent), and its edges
-  pay :data:`W_NEAR` per squared metre its end point is farther from the target than the
-  reach of the beat's actions (for a strike-like beat), so it is in range when the window
-  opens. Outside the lead window nothing changes: styles are untouched.
+  the actor and the target score each other (not their nearest opponents), and each pays
+  :data:`W_NEAR` per squared metre its end point is farther from the other than the reach
+  of the beat's actions, so they are in range when the window opens; an action of the
+  actor that ends in reach (:data:`SLOT_REACH`) in a *slot* (a beat action launched next,
+  when the graph allows one, would make the event inside the window) earns
+  :data:`W_SLOT`, so the plausibility beam keeps the lines that lead to the beat. Outside
+  the lead window nothing changes: styles are untouched.
 - *Beat term*: every edge of any tree on which the beat's event happens inside its window
   (a strike of the beat's label landing, missing, knocking down, or stopped by the actor's
   defense; a launch) adds :data:`W_BEAT` to the value in the trees of the beat's two
@@ -65,7 +68,8 @@ would make the event inside the window (less as the slot is off, to zero at
 :data:`SLOT_SPAN`), as damage weighed like :data:`W_BEAT`."""
 TRUST = 0.0
 """A beat strike still to be resolved counts as meeting the beat when it would reach the
-target's last known body within this, metres (the target sets itself up)."""
+target's last known body within this, metres. 0.15 was tried (the target does close in):
+the strikes chosen on that trust missed more often on the demo pair."""
 GUARD_LEAD = 0.6
 """Strikes launched this long before a hit beat's window opens (or later, until it closes)
 find the beat's target with its guard down, seconds (a strike's hit time is under it)."""
