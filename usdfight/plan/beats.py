@@ -57,7 +57,7 @@ W_BEAT = 20.0
 W_NEAR = 2.0
 """Weight of the squared distance beyond the beat actions' reach in the lead window, per
 square metre, as damage weighed by the chooser's :func:`damage_scale`."""
-SLOT_REACH = 0.2
+SLOT_REACH = 0.35
 """An action ends in a slot only when it ends at most this much beyond the beat actions'
 reach from the other fighter, metres."""
 LEAD = 1.5
