@@ -79,3 +79,10 @@ class Terminated(KeyboardInterrupt):
     """The process received SIGTERM (preemption, a farm stopping the job): raised by the
     command line's handler so every pool, lock and temporary file is cleaned up on the way
     out (exit 143)."""
+
+
+class RequiredBeatsNotMet(UsdFightError):
+    """A solve wrote its output, but a ``required`` director's beat was not met (exit 4);
+    the message names every such beat."""
+
+    exit_code = 4

@@ -51,6 +51,11 @@ where, for the edge's chooser, J is its full objective for the chosen action
 (:mod:`usdfight.plan.objective`) and damage terms are added for every avatar a hit resolved
 on this edge gives or receives. A leaf's value is the sum over its path (Eq. 5, summed by
 :mod:`usdfight.plan.search`).
+
+**Beats (issue 19).** With a director's beats open at a node (``ctx.beats``), the chooser
+scores the beat's fighter instead of its nearest opponent, its edges carry the beat term and
+the approach term, and the beat's pruning applies (:mod:`usdfight.plan.beats`); without
+beats nothing of this runs.
 """
 
 from __future__ import annotations
@@ -63,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usdfight.analysis.counters import DODGE_LABELS
-from usdfight.plan import kernels
+from usdfight.plan import beats, kernels
 from usdfight.plan.features import RANGE_CODES, ActionTable
 from usdfight.plan.objective import damage_weights
 from usdfight.plan.pruning import plausible
@@ -120,6 +125,10 @@ block)."""
 _GUARD = np.array([GUARD_EFFECTIVENESS, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW,
                    GUARD_WHILE_ATTACKING, COVER_UP_EFFECTIVENESS])
 """The guard constants as the kernels take them (order: :func:`kernels.guard_share`)."""
+_OPEN_GUARD = np.array([0.0, GUARD_FULL_GAP, GUARD_NO_GAP, LANDS_BELOW, GUARD_WHILE_ATTACKING,
+                        0.0])
+"""The same with neither guard nor cover-up taking anything off: a beat's target letting
+the beat land (:func:`usdfight.plan.beats.opens_guard`)."""
 
 _NO_POINT = np.zeros(0)
 _NO_USES = np.zeros(0, dtype=np.int64)
@@ -167,6 +176,8 @@ class Expansion:
     catch_time: np.ndarray
     aim: np.ndarray
     """``(m,)`` aim turn of each candidate about the launch point, radians."""
+    beat_meets: np.ndarray | None = None
+    """``(m,)`` whether each candidate's edge meets an open beat (``None``: no beat open)."""
 
 
 def outcome_draw(seed: int, attacker: str, target: str, hit_time: float) -> float:
@@ -215,6 +226,9 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             d = (ex - x0) ** 2 + (ez - z0) ** 2
             if d < best:
                 best, target = d, e
+    if ctx.beats:
+        wanted = beats.beat_target(ctx, chooser, t)
+        target = wanted if wanted >= 0 else target
     opp = state.avatars[target]
     opp_table = ctx.tables[target]
     _, _, opp_torso, opp_hips = ctx.poses.samples(opp_table, opp)
@@ -235,6 +249,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         keep = plausible(ctx, state, chooser, cand, geo, striking, x0, z0, stats, probe)
         if keep is None:
             return None
+        if ctx.beats:
+            keep = keep | beats.kept_anyway(ctx, chooser, t, cand)
         kept = int(np.count_nonzero(keep))
         if 0 < kept < m:
             if stats is not None:
@@ -242,6 +258,14 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             sel = np.flatnonzero(keep)
             cand, geo, striking = cand[sel], geo[:, sel], striking[sel]
             m = kept
+    if ctx.beats and prune and not forced and m > 1 and not probe:
+        keep = beats.prune_mask(ctx, chooser, t, cand)
+        if not keep.all():
+            if stats is not None:
+                stats.pruned += m - int(np.count_nonzero(keep))
+            sel = np.flatnonzero(keep)
+            cand, geo, striking = cand[sel], geo[:, sel], striking[sel]
+            m = len(cand)
     points = ctx.checkpoints[chooser]
     checkpoint = _NO_POINT
     if points is not None and me.checkpoint < len(points):
@@ -270,7 +294,8 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
         matrix_w, opp.action, countered, BODY_RADIUS * opp_table.body_scale, TIME_EPS,
         table.guard_cover,
         opp_table.hand_height[opp.action],
-        _guard_share(opp, opp_table), _GUARD, draw)
+        _guard_share(opp, opp_table),
+        _OPEN_GUARD if ctx.beats and beats.opens_guard(ctx, chooser, target, t) else _GUARD, draw)
     own_hit, own_damage, own_effect, own_expected = own
     own_resolved, own_lands, own_touches = own_flags
     # (ii) enemies' pending attacks against the chooser's candidates.
@@ -291,7 +316,9 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             t + style.reaction_time if me.reacting else me.covered_until,
             matrix_e, matrix_w, other.action, matrix is not None, t - other.start,
             float(otab.impact_speed[other.action]), BODY_RADIUS * table.body_scale, TIME_EPS,
-            float(otab.guard_cover[other.action]), table.hand_height, table.kind, _GUARD, draw)
+            float(otab.guard_cover[other.action]), table.hand_height, table.kind,
+            _OPEN_GUARD if ctx.beats and beats.opens_guard(ctx, e, chooser, other.start)
+            else _GUARD, draw)
         incoming.append([e, other.hit, resolved, lands, damage, effect, touches, None, expected])
     # Who interrupts whom: the earlier landing hit cancels the later (ties: both land); a
     # blocked, dodged or missed strike interrupts nothing.
@@ -331,12 +358,18 @@ def expand(ctx: Context, state: State, chooser: int, root: int,
             else:
                 gain = opp_sign * ctx.styles[target].wd_plus_short - sign * style.wd_minus
             value = value + np.where(caught, gain * CATCH_DAMAGE, 0.0)
+    beat_meets = None
+    if ctx.beats:
+        add, beat_meets = beats.steer(ctx, chooser, root, t, cand, geo, own_hit, own_resolved,
+                                      own_lands, own_touches, own_damage, target, incoming,
+                                      KNOCKDOWN_HIT)
+        value = value + add
     return Expansion(chooser=chooser, time=t, candidates=cand, value=value,
                      launch=(x0, z0, h0), target=target, end=end, own_hit=own_hit,
                      own_resolved=own_resolved, own_lands=own_lands, own_damage=own_damage,
                      own_effect=own_effect, own_touches=own_touches,
                      own_cancelled=own_cancelled, incoming=incoming, caught=caught,
-                     catch_time=catch_time, aim=aim)
+                     catch_time=catch_time, aim=aim, beat_meets=beat_meets)
 
 
 def _guard_share(avatar: Avatar, table: ActionTable) -> float:
@@ -467,7 +500,8 @@ def child(ctx: Context, state: State, exp: Expansion, k: int,
     pending = float(exp.own_hit[k]) if not exp.own_resolved[k] else math.inf
     covered = t + ctx.styles[c].reaction_time if me_old.reacting else me_old.covered_until
     me = Avatar(x0, z0, h0, a, t, float(exp.end[k]), hit=pending, target=exp.target,
-                forced=forced_next, checkpoint=checkpoint, reacting=me_old.forced >= 0,
+                forced=forced_next, checkpoint=checkpoint,
+                reacting=me_old.forced >= 0 and not (ctx.beats and beats.pinned(ctx, c, a, t)),
                 covered_until=covered)
     if events is not None:
         events.append((t, "launch", c, -1, a, 0.0, (x0, 0.0, z0), (0.0, 0.0, 0.0)))

@@ -178,6 +178,9 @@ class Context:
     other groups near this one, where they stand at the window's start (their motion in
     the window is planned in parallel, unknown here). See
     :data:`usdfight.plan.pruning.OBSTACLE_CLEARANCE`."""
+    beats: list = field(default_factory=list)
+    """The director's beats of the bout (:class:`usdfight.plan.beats.PlanBeat`); empty: the
+    search is exactly the beat-free one."""
 
 
 @dataclass(frozen=True)
