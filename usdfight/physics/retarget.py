@@ -35,6 +35,37 @@ def _kabsch(planned: np.ndarray, simulated: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(rotation).as_quat()
 
 
+_COLLINEAR_COS = 0.985
+"""Bones below one joint closer in direction than this (about 10 degrees) aim as one."""
+
+
+def _aiming_bones(parents: np.ndarray, offsets: np.ndarray,
+                  lengths: np.ndarray) -> dict[int, list[int]]:
+    """Per joint, the bones below it that aim it: the longest, and any other whose direction
+    differs from every one kept by more than about 10 degrees.
+
+    A production rig's twist joints sit along the bone they twist (an upper arm's twist joint
+    a few centimetres down toward the elbow): fitting a rotation to nearly collinear bones
+    leaves the turn about them undetermined, and it spins from frame to frame; the longest
+    bone's swing is what those bones say.
+    """
+    below: dict[int, list[int]] = {j: [] for j in range(len(parents))}
+    for j, parent in enumerate(parents):
+        if parent >= 0 and lengths[j] >= _ALIAS_BONE_M:
+            below[int(parent)].append(j)
+    for j, bones in below.items():
+        if len(bones) < 2:
+            continue
+        kept: list[int] = []
+        for c in sorted(bones, key=lambda c: (-float(lengths[c]), c)):
+            direction = offsets[c] / lengths[c]
+            if all(abs(float(direction @ (offsets[k] / lengths[k]))) < _COLLINEAR_COS
+                   for k in kept):
+                kept.append(c)
+        below[j] = sorted(kept)
+    return below
+
+
 SPEED_MARGIN = 0.98
 """Share of the speed limit the limiter aims at, so float32 USD read-back stays under it."""
 LAG_TOLERANCE_M = 0.005
@@ -82,10 +113,7 @@ def positions_to_motion(motion: FighterMotion, simulated: np.ndarray,
     grot = np.empty((frames, count, 4))
     written = np.empty((frames, count, 3))
     lrot = np.empty_like(motion.lrot)
-    bones_below: dict[int, list[int]] = {j: [] for j in range(count)}
-    for j, parent in enumerate(parents):
-        if parent >= 0 and lengths[j] >= _ALIAS_BONE_M:
-            bones_below[int(parent)].append(j)
+    bones_below = _aiming_bones(parents, lpos[0], lengths)
     for j, parent in enumerate(parents):
         if parent < 0:
             lpos[:, j] = simulated[:, j]
