@@ -45,6 +45,19 @@ def crowd_shot(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def long_crowd_shot(crowd_shot):
+    """The same brawl lasting 30 s: a solve that is still running when a test signals it
+    (the 2 s one can finish first on an idle machine). Only ever interrupted, never solved
+    whole."""
+    layouts = _layouts()
+    placements = layouts.brawl_layout(6, ["Energetic"], seed=3)
+    return layouts.author_crowd_shot(crowd_shot.parent / "brawl_long.usda", placements,
+                                     {"Energetic": crowd_shot.parent / "energetic.usdc"},
+                                     REPO / "stages" / "styles.usda", seconds=30.0, fps=24.0,
+                                     regroup_interval=1.0, depth=1, seed=9)
+
+
+@pytest.fixture(scope="module")
 def reference(crowd_shot, tmp_path_factory):
     """The files of an uninterrupted one-worker solve of the crowd shot."""
     return _solve(crowd_shot, tmp_path_factory.mktemp("reference") / "brawl_solved.usda",
@@ -170,9 +183,9 @@ def _all_gone(psutil, processes, timeout: float = 5.0) -> bool:
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_signalled_solve_leaves_no_process_behind(crowd_shot, tmp_path, signum, code):
+def test_a_signalled_solve_leaves_no_process_behind(long_crowd_shot, tmp_path, signum, code):
     psutil = pytest.importorskip("psutil")
-    process = _solve_process(crowd_shot, tmp_path / "out" / "brawl_solved.usda")
+    process = _solve_process(long_crowd_shot, tmp_path / "out" / "brawl_solved.usda")
     workers = _pool_workers(psutil, process)
     tree = psutil.Process(process.pid).children(recursive=True)  # forkserver, tracker too
     process.send_signal(signum)  # to the solve alone, not its process group
