@@ -101,6 +101,11 @@ def test_json_progress_prints_one_line_per_window(crowd_shot, tmp_path, capsys):
 
 
 _SCRIPT = "import sys; from usdfight.cli import main; sys.exit(main(sys.argv[1:]))"
+_INTERRUPTIBLE = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                  + _SCRIPT)
+"""The command line as a terminal starts it: a job started in the background by a
+non-interactive shell (as CI may run the suite) inherits SIGINT ignored, and Python then never
+turns SIGINT into KeyboardInterrupt; Ctrl-C at a terminal reaches the default handler."""
 
 
 def test_a_solve_killed_with_sigkill_resumes_to_the_same_bytes(crowd_shot, reference, tmp_path):
@@ -153,8 +158,8 @@ def test_an_unreachable_scheduler_is_a_clear_error(crowd_shot, tmp_path, capsys)
 
 def _solve_process(shot, out, *extra) -> subprocess.Popen:
     """A real `usdfight solve` on two workers as its own process."""
-    argv = [sys.executable, "-c", _SCRIPT, "solve", str(shot), "-o", str(out), "--quiet",
-            "--no-physics", "--workers", "2", *extra]
+    argv = [sys.executable, "-c", _INTERRUPTIBLE, "solve", str(shot), "-o", str(out),
+            "--quiet", "--no-physics", "--workers", "2", *extra]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(REPO)})
 
